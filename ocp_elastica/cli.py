@@ -1,0 +1,156 @@
+"""The `ocp-elastica` command.
+
+    ocp-elastica solve SCENE [--set NAME=VALUE ...] [--intervals N] [--degree D] [--json]
+    ocp-elastica demo [--json]
+    ocp-elastica list
+    ocp-elastica show SCENE
+
+Exit codes: 0 success; 2 bad or inadmissible input (unknown parameter, value outside its
+range, no equilibrium for these parameters); 3 the solver failed or its certificate failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from typing import Any
+
+from . import scene as scene_mod
+from .scene import SceneError
+from .solver import SolveError, solve
+
+EXIT_INPUT, EXIT_SOLVE = 2, 3
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # argparse's own usage errors: exit 2, one line
+        self.exit(EXIT_INPUT, f"ocp-elastica: error: {message}\n")
+
+
+def _parse_set(items: list[str], sc: scene_mod.Scene) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for item in items:
+        if "=" not in item:
+            raise SceneError(f"--set expects NAME=VALUE, got {item!r}")
+        name, value = (t.strip() for t in item.split("=", 1))
+        spec = sc.parameters.get(name)
+        if spec is None:
+            raise SceneError(f"unknown parameter {name!r} for scene {sc.name!r}; known: {', '.join(sc.parameters)}")
+        if spec.choices is not None:
+            out[name] = value
+        else:
+            try:
+                out[name] = float(value)
+            except ValueError:
+                raise SceneError(
+                    f"parameter {name} = {value!r} is not a number; admissible range {spec.range_text()}"
+                ) from None
+    return out
+
+
+def _clean(obj: Any) -> Any:
+    """JSON-safe: NaN/inf become null (never passed off as numbers)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    return obj
+
+
+def _summary(d: dict[str, Any]) -> str:
+    took = f"{d['method']}, {d['iterations']} iterations, {d['solve_time_s'] * 1e3:.1f} ms"
+    lines = [f"scene {d['scene']}: {d['status']} ({took})"]
+    lines.append("  parameters: " + ", ".join(f"{k} = {v}" for k, v in d["params"].items()))
+    for k, v in d["free"].items():
+        lines.append(f"  free boundary {k} / length = {v:.15g}")
+    lines.append(f"  theta(0) = {d['theta0']:.15g} rad ({math.degrees(d['theta0']):.6f} deg)")
+    if "end_moment" in d:
+        lines.append(f"  end moment at the clamp (M0 length/EI) = {d['end_moment']:.15g}")
+    for k, v in d.get("boundary_moments", {}).items():
+        lines.append(f"  moment at {k} (from its multiplier) = {v:.15g}")
+    lines.append(f"  energy Pi = {d['energy']:.15g}")
+    est = d["error_estimate"]
+    lines.append(f"  KKT residual = {d['kkt_residual']:.2e}, error estimate = {est:.2e}" if est is not None else
+                 f"  KKT residual = {d['kkt_residual']:.2e}, error estimate unavailable")
+    lines.append(f"  mesh: {d['mesh']['intervals']} intervals of degree {d['mesh']['degree']}")
+    return "\n".join(lines)
+
+
+def cmd_solve(args) -> int:
+    sc = scene_mod.load(args.scene)
+    params = _parse_set(args.set or [], sc)
+    sol = solve(sc, params, intervals=args.intervals, degree=args.degree, method=args.method)
+    d = _clean(sol.to_dict())
+    if args.plot:
+        from .plot import plot_solution
+
+        plot_solution(sol, args.plot)
+    print(json.dumps(d) if args.json else _summary(d))
+    return 0
+
+
+def cmd_demo(args) -> int:
+    from .demo import run_demo
+
+    return run_demo(as_json=args.json)
+
+
+def cmd_list(args) -> int:
+    for name in scene_mod.catalogue():
+        sc = scene_mod.load(name)
+        print(f"{name:24s} {sc.title}")
+    return 0
+
+
+def cmd_show(args) -> int:
+    sc = scene_mod.load(args.scene)
+    print(f"{sc.name}: {sc.title}\nparameters:")
+    for p in sc.parameters.values():
+        default = "unset" if p.optional and p.default is None else p.default
+        print(f"  {p.name:8s} default {default!s:8s} range {p.range_text():24s} {p.doc}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = _Parser(prog="ocp-elastica", description="Equilibria of planar elastic rods as arc-length OCPs.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    p = sub.add_parser("solve", help="solve a scene (catalogue name or path to a scene file)")
+    p.add_argument("scene")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE", help="set a parameter (repeatable)")
+    p.add_argument("--intervals", type=int, default=10, help="collocation intervals per phase (default 10)")
+    p.add_argument("--degree", type=int, default=6, help="collocation degree 1..12 (default 6)")
+    p.add_argument("--method", choices=["auto", "minimize", "stationary"], default="auto")
+    p.add_argument("--json", action="store_true", help="print exactly one JSON object")
+    p.add_argument("--plot", metavar="FILE.png", help="render the shape and θ(s) to a PNG")
+    p.set_defaults(fn=cmd_solve)
+    p = sub.add_parser("demo", help="solve the seed's scenes and print a results table")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(fn=cmd_demo)
+    p = sub.add_parser("list", help="list the scene catalogue")
+    p.set_defaults(fn=cmd_list)
+    p = sub.add_parser("show", help="show a scene's parameters")
+    p.add_argument("scene")
+    p.set_defaults(fn=cmd_show)
+    args = parser.parse_args(argv)
+    as_json = getattr(args, "json", False)
+    try:
+        return args.fn(args)
+    except (SceneError, ValueError) as exc:
+        return _fail(str(exc), EXIT_INPUT, as_json)
+    except SolveError as exc:
+        return _fail(str(exc), EXIT_SOLVE, as_json)
+
+
+def _fail(message: str, code: int, as_json: bool) -> int:
+    if as_json:
+        print(json.dumps({"error": message}))
+    print(f"ocp-elastica: error: {message}", file=sys.stderr)
+    return code
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,164 @@
+"""Radau collocation of degree d on a mesh of N intervals.
+
+Each interval [t_k, t_{k+1}] of the unit phase coordinate τ ∈ [0, 1] carries a
+polynomial θ of degree d through d + 1 nodes: the interval start (τ = 0 in local
+coordinates) and the d right Radau points c_1 < … < c_d = 1. The derivative of
+that polynomial at the Radau points plays the role of the control u = θ'.
+The quadrature of Π uses the Radau weights (exact for polynomials of degree
+2d − 2), consistent with the collocation equations.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cache
+
+import casadi as ca
+import numpy as np
+
+MAX_DEGREE = 12
+
+
+@dataclass(frozen=True)
+class RadauScheme:
+    """Nodes, differentiation matrix and quadrature weights on the unit interval."""
+
+    degree: int
+    nodes: np.ndarray = field(repr=False)  # d + 1 local nodes: 0, c_1, ..., c_d = 1
+    bary: np.ndarray = field(repr=False)  # barycentric weights of the nodes
+    diff: np.ndarray = field(repr=False)  # (d + 1) x (d + 1): derivative at node i of basis j
+    weights: np.ndarray = field(repr=False)  # d quadrature weights at c_1..c_d
+
+    @property
+    def collocation(self) -> np.ndarray:
+        return self.nodes[1:]
+
+
+@cache
+def radau(degree: int) -> RadauScheme:
+    """The right Radau scheme of the given degree (1 ≤ degree ≤ MAX_DEGREE)."""
+    if not 1 <= degree <= MAX_DEGREE:
+        raise ValueError(f"degree must be an integer in [1, {MAX_DEGREE}], got {degree}")
+    c = np.array(ca.collocation_points(degree, "radau"), dtype=float)
+    t = np.concatenate([[0.0], c])
+    n = t.size
+    bary = np.array([1.0 / np.prod([t[j] - t[k] for k in range(n) if k != j]) for j in range(n)])
+    diff = np.zeros((n, n))
+    for i in range(n):
+        for j in range(n):
+            if i != j:
+                diff[i, j] = bary[j] / bary[i] / (t[i] - t[j])
+        diff[i, i] = -diff[i].sum()
+    # Radau weights: integrals of the Lagrange basis on the collocation points.
+    xg, wg = np.polynomial.legendre.leggauss(degree + 2)
+    xg, wg = (xg + 1) / 2, wg / 2
+    weights = np.empty(degree)
+    for j in range(degree):
+        basis = np.prod([(xg - c[k]) / (c[j] - c[k]) for k in range(degree) if k != j], axis=0)
+        weights[j] = np.sum(wg * basis)
+    for arr in (t, bary, diff, weights):
+        arr.setflags(write=False)
+    return RadauScheme(degree, t, bary, diff, weights)
+
+
+@dataclass(frozen=True)
+class Mesh:
+    """Breakpoints 0 = t_0 < … < t_N = 1 of the unit phase coordinate, and the degree."""
+
+    breaks: tuple[float, ...]
+    degree: int
+
+    @classmethod
+    def uniform(cls, intervals: int, degree: int) -> Mesh:
+        if int(intervals) != intervals or intervals < 1:
+            raise ValueError(f"intervals must be an integer ≥ 1, got {intervals}")
+        return cls(tuple(np.linspace(0.0, 1.0, int(intervals) + 1)), degree)
+
+    @classmethod
+    def from_breaks(cls, breaks, degree: int) -> Mesh:
+        b = np.asarray(breaks, dtype=float)
+        if b.ndim != 1 or b.size < 2 or b[0] != 0.0 or b[-1] != 1.0 or np.any(np.diff(b) <= 0):
+            raise ValueError("mesh breaks must increase strictly from 0 to 1")
+        return cls(tuple(b), degree)
+
+    def __post_init__(self) -> None:
+        radau(self.degree)  # validates the degree
+
+    @property
+    def intervals(self) -> int:
+        return len(self.breaks) - 1
+
+    @property
+    def scheme(self) -> RadauScheme:
+        return radau(self.degree)
+
+    @property
+    def widths(self) -> np.ndarray:
+        return np.diff(self.breaks)
+
+    @property
+    def n_nodes(self) -> int:
+        """Number of θ nodes in one phase: N d + 1."""
+        return self.intervals * self.degree + 1
+
+    def node_tau(self) -> np.ndarray:
+        """All N d + 1 node positions in τ ∈ [0, 1]."""
+        b = np.asarray(self.breaks)
+        local = self.scheme.nodes[1:]
+        inner = (b[:-1, None] + np.diff(b)[:, None] * local[None, :]).ravel()
+        return np.concatenate([[0.0], inner])
+
+    def coarsened(self) -> Mesh:
+        """Every other breakpoint (half the intervals, at least one): the companion for error estimates."""
+        b = list(self.breaks[::2])
+        if b[-1] != 1.0:
+            b.append(1.0)
+        if len(b) < 2:
+            b = [0.0, 1.0]
+        return Mesh(tuple(b), self.degree)
+
+    def key(self) -> tuple:
+        return (self.breaks, self.degree)
+
+
+def interpolate(mesh: Mesh, values: np.ndarray, tau: np.ndarray, derivative: int = 0) -> np.ndarray:
+    """Evaluate the piecewise collocation polynomial (or its first/second τ-derivative) at τ."""
+    sch = mesh.scheme
+    d = sch.degree
+    b = np.asarray(mesh.breaks)
+    tau = np.atleast_1d(np.asarray(tau, dtype=float))
+    k = np.clip(np.searchsorted(b, tau, side="right") - 1, 0, mesh.intervals - 1)
+    h = b[k + 1] - b[k]
+    x = (tau - b[k]) / h
+    idx = k[:, None] * d + np.arange(d + 1)[None, :]
+    vals = np.asarray(values)[idx]
+    basis = lagrange_basis(sch, x, derivative)
+    return np.sum(basis * vals, axis=1) / h**derivative
+
+
+def lagrange_basis(sch: RadauScheme, x: np.ndarray, derivative: int = 0) -> np.ndarray:
+    """Lagrange basis of the scheme's d + 1 nodes (or its derivatives) at local points x."""
+    t = sch.nodes
+    n = t.size
+    x = np.asarray(x, dtype=float)
+    # Values via the product formula (stable enough for d ≤ 12 on [0, 1]).
+    out = np.empty((x.size, n))
+    for j in range(n):
+        others = [k for k in range(n) if k != j]
+        if derivative == 0:
+            out[:, j] = np.prod([(x - t[k]) for k in others], axis=0) * sch.bary[j]
+        elif derivative == 1:
+            acc = np.zeros_like(x)
+            for m in others:
+                acc += np.prod([(x - t[k]) for k in others if k != m], axis=0)
+            out[:, j] = acc * sch.bary[j]
+        elif derivative == 2:
+            acc = np.zeros_like(x)
+            for m in others:
+                for q in others:
+                    if q != m:
+                        acc += np.prod([(x - t[k]) for k in others if k not in (m, q)], axis=0)
+            out[:, j] = acc * sch.bary[j]
+        else:
+            raise ValueError("derivative must be 0, 1 or 2")
+    return out

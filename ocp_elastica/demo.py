@@ -1,0 +1,81 @@
+"""`ocp-elastica demo`: solve the catalogue's seed cases and compare with independent references."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from typing import Any
+
+from . import references
+from .scene import catalogue, load
+from .solution import Solution
+from .solver import solve
+
+
+def quantity(sol: Solution, key: str) -> float:
+    """A reported quantity by name: a free boundary, theta0, end_moment, front_curvature, energy."""
+    if key in sol.free:
+        return sol.free[key]
+    if key == "front_curvature":
+        lam = [v for k, v in sol.multipliers.items() if k.startswith("link:")]
+        return -lam[0]  # the link multiplier is −EI θ'(γ⁻) (dimensionless: ℓ = EI = 1)
+    value = getattr(sol, key)
+    return float(value)
+
+
+def seed_cases() -> list[tuple[str, dict[str, Any]]]:
+    out = []
+    for name in catalogue():
+        sc = load(name)
+        out.extend((name, case) for case in sc.seed_cases)
+    return out
+
+
+def run_cases() -> list[dict[str, Any]]:
+    rows = []
+    for name, case in seed_cases():
+        t0 = time.perf_counter()
+        sol = solve(name, case.get("params", {}), **case.get("mesh", {}))
+        elapsed = time.perf_counter() - t0
+        ref_fn = references.REFERENCES[case["reference"]]
+        ref = ref_fn(**case["args"])
+        for key in case["compare"]:
+            val, rv = quantity(sol, key), ref[key]
+            rows.append(
+                {
+                    "scene": name,
+                    "case": case["label"],
+                    "quantity": key,
+                    "toolkit": val,
+                    "reference": rv,
+                    "reference_kind": case["reference"],
+                    "rel_error": abs(val - rv) / max(abs(rv), 1e-300),
+                    "error_estimate": sol.error_estimate,
+                    "time_s": elapsed,
+                }
+            )
+    return rows
+
+
+def run_demo(as_json: bool = False) -> int:
+    rows = run_cases()
+    if as_json:
+        print(json.dumps({"rows": rows}))
+    else:
+        head = (
+            f"{'scene':6s} {'case':34s} {'quantity':10s} {'toolkit':>20s} {'reference':>20s} "
+            f"{'rel.err':>8s} {'time':>8s}"
+        )
+        print(head)
+        print("-" * len(head))
+        for r in rows:
+            print(
+                f"{r['scene']:6s} {r['case'][:34]:34s} {r['quantity']:10s} {r['toolkit']:20.14g} "
+                f"{r['reference']:20.14g} {r['rel_error']:8.1e} {r['time_s'] * 1e3:6.1f}ms"
+            )
+        worst = max(r["rel_error"] for r in rows)
+        print(f"\n{len(rows)} comparisons, worst relative error {worst:.1e}; references: "
+              + ", ".join(sorted({r['reference_kind'] for r in rows})))
+    bad = [r for r in rows if not r["rel_error"] <= 1e-9 or not math.isfinite(r["toolkit"])]
+    return 0 if not bad else 3

@@ -1,0 +1,347 @@
+"""Assemble the parametric NLP of a scene on a collocation mesh (CasADi SX, built once).
+
+Variables: the θ nodes of each free phase (N d + 1 each, on τ ∈ [0, 1]) and the free
+phase lengths. Parameters: the scene's numeric parameters, in a fixed order, so a
+re-solve after a parameter change reuses the NLP. Cost: Π, assembled from the terms
+the scene declares and nothing else. Constraints: θ continuity between phases and
+clamps; their multipliers are the reaction moments there.
+
+Dead loads enter through their lever Φ(s), with Π_load = ∫ Φ(s)·t(θ(s)) ds: the
+anchor point r(s_a) is fixed in space, so for s < s_a the load at ξ = 0 and the
+weight contribute Φ = P0 + q s ĝ, and for s > s_a the load at ξ = ℓ and the weight
+contribute Φ = −Pℓ − q (ℓ − s) ĝ (Φ is minus the contact force n, see (4.148)).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Any
+
+import casadi as ca
+import numpy as np
+import scipy.sparse
+
+from . import expr
+from .collocation import Mesh
+from .scene import Phase, Scene, SceneError, Term, pick
+
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
+_GL_X, _GL_W = (_GL_X + 1) / 2, _GL_W / 2
+
+
+@dataclass(frozen=True)
+class Structure:
+    """A scene with its choices made: what the NLP contains. Hashable: the NLP cache key."""
+
+    scene: Scene
+    phases: tuple[Phase, ...]
+    anchor: int  # index of the anchored boundary: 0 = ξ = 0, i = end of phase i − 1
+    terms: tuple[Term, ...]
+    numeric: tuple[str, ...]  # numeric parameter names that are set, in NLP order
+    rod: tuple
+
+    def key(self) -> tuple:
+        return (self.scene.name, self.scene.source, self.phases, self.anchor, self.terms, self.numeric, self.rod)
+
+
+def configure(scene: Scene, values: dict) -> Structure:
+    """Resolve choices and conditions of a scene for parameter values (validated)."""
+    phases = tuple(
+        Phase(
+            name=p.name,
+            kind=pick(p.kind, values),
+            length=pick(p.length, values),
+            free=p.free,
+            init=p.init,
+            lower=p.lower,
+            upper=p.upper,
+            angle=pick(p.angle, values),
+        )
+        for p in scene.phases
+    )
+    names = [p.name for p in phases]
+    terms = []
+    for t in scene.terms:
+        if t.when is not None and not expr.evaluate(pick(t.when, values), values):
+            continue
+        value = pick(t.value, values)
+        numeric = {k: v for k, v in values.items() if v is not None}
+        if t.kind in ("force", "moment") and expr.is_zero(_num(value, numeric)):
+            continue  # a load that is exactly zero is not part of the formulation
+        terms.append(Term(kind=t.kind, at=pick(t.at, values), value=_freeze(value), phase=t.phase, name=t.name))
+    anchor = pick(scene.anchor, values)
+    if anchor == "start":
+        a = 0
+    elif anchor == "end":
+        a = len(phases)
+    else:
+        try:
+            pname, side = str(anchor).split(".")
+            a = names.index(pname) + (1 if side == "end" else 0)
+        except ValueError:
+            raise SceneError(
+                f"scene {scene.name}: anchor {anchor!r} must be start, end or PHASE.start/PHASE.end"
+            ) from None
+    numeric = tuple(n for n in scene.numeric_names() if values[n] is not None)
+    rod = scene.rod
+    rod_t = (rod.length, rod.EI, rod.kappa0, pick(rod.weight, values), tuple(rod.gravity))
+    if rod_t[3] is not None and expr.is_zero(_num(rod_t[3], values)):
+        rod_t = rod_t[:3] + (None,) + rod_t[4:]
+    return Structure(scene, phases, a, tuple(terms), numeric, rod_t)
+
+
+def _freeze(v):
+    return tuple(v) if isinstance(v, list) else v
+
+
+def _num(value, values):
+    """Numeric value of an expression if it depends on parameters only, else a non-zero marker."""
+    try:
+        if isinstance(value, (list, tuple)):
+            return [expr.evaluate(v, values) for v in value]
+        return expr.evaluate(value, values)
+    except expr.ExpressionError:
+        return 1.0
+
+
+class NLP:
+    """The transcribed problem of one Structure on one Mesh, with its CasADi Functions."""
+
+    def __init__(self, structure: Structure, mesh: Mesh):
+        self.structure = structure
+        self.mesh = mesh
+        st = structure
+        sch = mesh.scheme
+        d, n_int = mesh.degree, mesh.intervals
+        h = mesh.widths
+        self.p = ca.SX.sym("p", len(st.numeric))
+        env = {name: self.p[i] for i, name in enumerate(st.numeric)}
+        # structural (choice / unset) values are visible to expressions too
+        for name, spec in st.scene.parameters.items():
+            if name not in env:
+                env[name] = spec.default if spec.choices is not None else None
+        self._env_base = env
+        length_expr, EI_expr, k0_expr, q_expr, grav = st.rod
+        ell = expr.evaluate(length_expr, env)
+        env["length"] = ell if "length" not in env else env["length"]
+        self.ell = ell
+
+        # -- variables ---------------------------------------------------------------------
+        blocks, self.theta_slices, offset = [], {}, 0
+        for ph in st.phases:
+            if ph.kind == "free":
+                blocks.append(ca.SX.sym(f"theta_{ph.name}", mesh.n_nodes))
+                self.theta_slices[ph.name] = slice(offset, offset + mesh.n_nodes)
+                offset += mesh.n_nodes
+        self.free_names = [ph.free for ph in st.phases if ph.free is not None]
+        free_syms = {name: ca.SX.sym(name) for name in self.free_names}
+        self.free_index = {name: offset + i for i, name in enumerate(self.free_names)}
+        self.x = ca.vertcat(*blocks, *[free_syms[n] for n in self.free_names])
+        theta = {ph.name: self.x[self.theta_slices[ph.name]] for ph in st.phases if ph.kind == "free"}
+        env.update(free_syms)
+
+        # -- phase lengths and starts ------------------------------------------------------
+        lengths: list = [None] * len(st.phases)
+        for i, ph in enumerate(st.phases):
+            if ph.free is not None:
+                lengths[i] = free_syms[ph.free]
+            elif ph.length != "remainder":
+                lengths[i] = expr.evaluate(ph.length, env)
+        if any(v is None for v in lengths):
+            i = lengths.index(None)
+            lengths[i] = ell - sum(v for v in lengths if v is not None)
+        starts = [0.0]
+        for L in lengths[:-1]:
+            starts.append(starts[-1] + L)
+        self.lengths, self.starts = lengths, starts
+        s_anchor = starts[st.anchor] if st.anchor < len(starts) else ell
+
+        # -- lever of the dead loads -------------------------------------------------------
+        forces = {"start": [], "end": []}
+        for t in st.terms:
+            if t.kind == "force":
+                forces[t.at].append([expr.evaluate(c, env) for c in t.value])
+        q = expr.evaluate(q_expr, env) if q_expr is not None else None
+        g_hat = [expr.evaluate(c, env) for c in grav]
+
+        def lever(s, before: bool):
+            phi = [0.0, 0.0]
+            for P in forces["start" if before else "end"]:
+                phi = [phi[0] + (P[0] if before else -P[0]), phi[1] + (P[1] if before else -P[1])]
+            if q is not None:
+                arm = s if before else -(ell - s)
+                phi = [phi[0] + q * arm * g_hat[0], phi[1] + q * arm * g_hat[1]]
+            return phi
+
+        has_lever = bool(forces["start"] or forces["end"] or q is not None)
+
+        # -- energy: Radau quadrature of the density at the collocation points -------------
+        tau_c = mesh.node_tau()[1:]
+        quad_w = (h[:, None] * sch.weights[None, :]).ravel()
+        colloc_diff = scipy.sparse.lil_matrix((n_int * d, mesh.n_nodes))
+        for k in range(n_int):
+            colloc_diff[k * d : (k + 1) * d, k * d : k * d + d + 1] = sch.diff[1:, :] / h[k]
+        colloc_diff = colloc_diff.toarray()
+        J = 0.0
+        for i, ph in enumerate(st.phases):
+            L, s0 = lengths[i], starts[i]
+            before = i < st.anchor
+            if ph.kind == "free":
+                th = theta[ph.name]
+                tc = th[1:]  # θ at the collocation points, interval by interval
+                dth = ca.mtimes(ca.DM(colloc_diff), th) / L  # θ'(s) there
+                s = s0 + L * ca.DM(tau_c)
+                e_env = dict(env, s=s)
+                EI = expr.evaluate(EI_expr, e_env)
+                k0 = expr.evaluate(k0_expr, e_env) if k0_expr is not None else 0.0
+                dens = 0.5 * EI * (dth - k0) ** 2
+                if has_lever:
+                    phi = lever(s, before)
+                    dens = dens + phi[0] * ca.cos(tc) + phi[1] * ca.sin(tc)
+                J = J + L * ca.dot(ca.DM(quad_w), dens)
+            else:
+                ang = expr.evaluate(ph.angle, env)
+                if k0_expr is not None or has_lever:
+                    for xg, wg in zip(_GL_X, _GL_W):
+                        s = s0 + L * xg
+                        e_env = dict(env, s=s)
+                        dens = 0.0
+                        if k0_expr is not None:
+                            dens = 0.5 * expr.evaluate(EI_expr, e_env) * expr.evaluate(k0_expr, e_env) ** 2
+                        if has_lever:
+                            phi = lever(s, before)
+                            dens = dens + phi[0] * ca.cos(ang) + phi[1] * ca.sin(ang)
+                        J = J + L * wg * dens
+        first, last = st.phases[0], st.phases[-1]
+        end_theta = {
+            "start": theta[first.name][0] if first.kind == "free" else None,
+            "end": theta[last.name][-1] if last.kind == "free" else None,
+        }
+        g, self.g_names = [], []
+        for t in st.terms:
+            if t.kind == "moment":
+                th_end = end_theta[t.at]
+                if th_end is not None:
+                    J = J - expr.evaluate(t.value, env) * th_end
+            elif t.kind == "adhesion":
+                J = J - expr.evaluate(t.value, env) * lengths[[p.name for p in st.phases].index(t.phase)]
+            elif t.kind == "clamp":
+                th_end = end_theta[t.at]
+                if th_end is None:
+                    raise SceneError(f"scene {st.scene.name}: clamp at {t.at} lies on a fixed phase")
+                g.append(th_end - expr.evaluate(t.value, env))
+                self.g_names.append(t.name or f"clamp:{t.at}")
+        # -- links: continuity of θ between phases -------------------------------------------
+        for a, b in zip(st.phases[:-1], st.phases[1:]):
+            left = theta[a.name][-1] if a.kind == "free" else expr.evaluate(a.angle, env)
+            right = theta[b.name][0] if b.kind == "free" else expr.evaluate(b.angle, env)
+            if a.kind == "fixed" and b.kind == "fixed":
+                continue
+            g.append(left - right)
+            self.g_names.append(f"link:{a.name}|{b.name}")
+        self.f = J
+        self.g = ca.vertcat(*g) if g else ca.SX(0, 1)
+        self.nx, self.ng = self.x.shape[0], self.g.shape[0]
+        s_sym = ca.SX.sym("s")
+        e_env = dict(env, s=s_sym)
+        EI_s = expr.evaluate(EI_expr, e_env)
+        k0_s = expr.evaluate(k0_expr, e_env) if k0_expr is not None else 0.0
+        self.fields = ca.Function(
+            "fields",
+            [s_sym, self.x, self.p],
+            [ca.vertcat(*lever(s_sym, True)), ca.vertcat(*lever(s_sym, False)), EI_s, k0_s, s_anchor],
+        )
+        self.geometry = ca.Function("geometry", [self.x, self.p], [ca.vertcat(*starts), ca.vertcat(*lengths), ell])
+        self.fg = ca.Function("fg", [self.x, self.p], [self.f, self.g])
+
+    @cached_property
+    def eval_geometry(self) -> Buffered:
+        """(x, p) ↦ (phase starts, phase lengths, ℓ) as numpy arrays."""
+        return Buffered(self.geometry)
+
+    @cached_property
+    def _kkt_eval(self) -> Buffered:
+        return Buffered(self.kkt)
+
+    def eval_kkt(self, x: np.ndarray, lam: np.ndarray, pv: np.ndarray) -> tuple[np.ndarray, Any]:
+        """KKT residual and matrix (dense ndarray up to 400 rows, else scipy CSC)."""
+        r, knz = self._kkt_eval(x, lam, pv)
+        sp = self._kkt_eval.sparsity[1]
+        n = r.size
+        if n <= 400:
+            K = np.zeros((n, n))
+            K[sp[0], sp[1]] = knz
+            return r, K
+        return r, scipy.sparse.csc_matrix((knz, sp[2], sp[3]), shape=(n, n))
+
+    @cached_property
+    def kkt(self) -> ca.Function:
+        """(x, λ, p) ↦ (r, K): KKT residual [∇Π + Jᵀλ; g] and the KKT matrix [[H, Jᵀ], [J, 0]],
+        H the Hessian of the Lagrangian Π + λᵀg."""
+        lam = ca.SX.sym("lam", self.ng)
+        H, grad = ca.hessian(self.f + ca.dot(lam, self.g), self.x)
+        jac = ca.jacobian(self.g, self.x)
+        r = ca.vertcat(grad, self.g)
+        K = ca.blockcat([[H, jac.T], [jac, ca.SX(self.ng, self.ng)]])
+        return ca.Function("kkt", [self.x, lam, self.p], [r, K])
+
+    @cached_property
+    def ipopt(self) -> ca.Function:
+        opts = {
+            "ipopt.print_level": 0,
+            "ipopt.sb": "yes",
+            "print_time": False,
+            "ipopt.tol": 1e-11,
+            "ipopt.acceptable_tol": 1e-9,
+            "ipopt.max_iter": 500,
+        }
+        return ca.nlpsol("ipopt", "ipopt", {"x": self.x, "p": self.p, "f": self.f, "g": self.g}, opts)
+
+    # -- numeric helpers -------------------------------------------------------------------
+    def pvec(self, values: dict) -> np.ndarray:
+        return np.array([float(values[n]) for n in self.structure.numeric], dtype=float)
+
+    def bounds(self, values: dict) -> tuple[np.ndarray, np.ndarray]:
+        ell = float(self.eval_geometry(np.zeros(self.nx), self.pvec(values))[2][0])
+        lbx, ubx = np.full(self.nx, -np.inf), np.full(self.nx, np.inf)
+        for ph in self.structure.phases:
+            if ph.free is not None:
+                i = self.free_index[ph.free]
+                lbx[i], ubx[i] = ph.lower * ell, ph.upper * ell
+        return lbx, ubx
+
+    def default_start(self, values: dict) -> np.ndarray:
+        """θ ≡ clamp angle or 0 on free phases (fixed angles at links), free lengths at init·ℓ."""
+        ell = float(self.eval_geometry(np.zeros(self.nx), self.pvec(values))[2][0])
+        x0 = np.zeros(self.nx)
+        for ph in self.structure.phases:
+            if ph.free is not None:
+                x0[self.free_index[ph.free]] = ph.init * ell
+        return x0
+
+
+class Buffered:
+    """Evaluate a CasADi Function through its buffer interface (numpy in, numpy out)."""
+
+    def __init__(self, fn: ca.Function):
+        self.fn = fn
+        self.buf, self._eval = fn.buffer()
+        self.args = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
+        self.res = [np.zeros(fn.nnz_out(i)) for i in range(fn.n_out())]
+        for i, a in enumerate(self.args):
+            self.buf.set_arg(i, memoryview(a))
+        for i, r in enumerate(self.res):
+            self.buf.set_res(i, memoryview(r))
+        self.sparsity = []
+        for i in range(fn.n_out()):
+            sp = fn.sparsity_out(i)
+            rows, cols = sp.get_triplet()
+            arrays = (rows, cols, sp.row(), sp.colind())
+            self.sparsity.append(tuple(np.array(a, dtype=int) for a in arrays))
+
+    def __call__(self, *args) -> list[np.ndarray]:
+        for dst, src in zip(self.args, args):
+            dst[:] = src
+        self._eval()
+        return [r.copy() for r in self.res]

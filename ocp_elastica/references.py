@@ -1,0 +1,170 @@
+"""Independent references: closed forms (elliptic integrals) and quadratures of the seed.
+
+Nothing here uses the collocation machinery: these are the numbers the toolkit is
+checked against (tests, `ocp-elastica demo`). Dimensionless: ℓ = 1, EI = 1.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.integrate import quad, solve_ivp
+from scipy.optimize import brentq
+from scipy.special import ellipk, ellipkinc
+
+
+def _quad(fn, a, b) -> float:
+    val, _ = quad(fn, a, b, epsabs=1e-14, epsrel=1e-13, limit=400)
+    return float(val)
+
+
+# -- section 4.5.3.1: pulling on the adhered rod, no end moment ------------------------------------
+def peel_pull(f2: float, w: float) -> dict[str, float]:
+    """θ0 from (4.73) and γ from (4.79)–(4.80), for f2 > 0 and 0 < w/f2 < 1 (f1 = m0 = 0)."""
+    if not (f2 > 0 and 0 < w / f2 < 1):
+        raise ValueError("(4.79) holds for f2 > 0 and 0 < w/f2 < 1")
+    theta0 = -math.asin(w / f2)
+    m = 0.5 * (1 + w / f2)  # k² (4.78); scipy takes the parameter m = k²
+    phi_g = math.asin(math.sqrt(1 / (1 - math.sin(theta0))))
+    gamma = (ellipk(m) - ellipkinc(phi_g, m)) / math.sqrt(f2)
+    return {"gamma": float(gamma), "theta0": theta0}
+
+
+# -- section 4.5.3.2: end clamped at θ0 = −π/2 ----------------------------------------------------
+def peel_clamped(f2: float, w: float) -> dict[str, float]:
+    """γ from (4.85) and the end moment from (4.83), for f2 > 0, w/f2 > 1, θ0 = −π/2."""
+    if not (f2 > 0 and w / f2 > 1):
+        raise ValueError("(4.85) holds for f2 > 0 and w/f2 > 1")
+    m = 2 / (1 + w / f2)
+    gamma = math.sqrt(m) * (ellipk(m) - ellipkinc(math.pi / 4, m)) / math.sqrt(f2)
+    return {"gamma": float(gamma), "end_moment": -math.sqrt(2 * (w - f2))}
+
+
+# -- the general first-integral solution (4.201), (4.203), both front models -----------------------
+def front_energy(f1: float, w: float, front: str) -> float:
+    """e0 = −C ℓ²/EI on the free segment: w (seed front (4.64)) or w − f1 (anchored)."""
+    return w if front == "seed" else w - f1
+
+
+def peel_quadrature(
+    f1: float, f2: float, w: float, m0: float | None = 0.0, theta0: float | None = None, front: str = "seed"
+) -> dict[str, float]:
+    """θ0, γ (and the end moment for a clamp) from the first integral and the quadrature (4.203).
+
+    The free segment runs monotonically from θ0 to θ(γ) = 0; with a moment-loaded end
+    θ'(0) = −m0 and θ0 is the root of (4.201)₁ on the side that reaches 0 first.
+    """
+    e0 = front_energy(f1, w, front)
+    E = lambda t: e0 + f2 * math.sin(t) + f1 * math.cos(t)  # noqa: E731  θ'²/2 along the segment
+    out: dict[str, float] = {}
+    if theta0 is None:
+        d0 = -float(m0 or 0.0)
+        c = e0 - d0 * d0 / 2
+        # (4.201)₁: −f2 sin θ0 − f1 cos θ0 = −|P| cos(θ0 − β) = c, β the direction of P
+        f, beta = math.hypot(f1, f2), math.atan2(f2, f1)
+        if f == 0 or abs(c / f) > 1:
+            raise ValueError("no adhered solution: the first integral has no admissible θ0")
+        a = math.acos(-c / f)
+        roots = [beta + sg * a + 2 * math.pi * k for sg in (1, -1) for k in range(-3, 4)]
+        # θ increases from θ0 < 0 when θ'(0) > 0, decreases from θ0 > 0 when θ'(0) < 0;
+        # with θ'(0) = 0 the sign of θ''(0) = f2 cos θ0 − f1 sin θ0 decides.
+        if d0 > 0:
+            roots = [t for t in roots if -2 * math.pi < t < 0]
+        elif d0 < 0:
+            roots = [t for t in roots if 0 < t < 2 * math.pi]
+        else:
+            roots = [t for t in roots if 0 < abs(t) < 2 * math.pi
+                     and np.sign(f2 * math.cos(t) - f1 * math.sin(t)) == -np.sign(t)]
+        valid = [t for t in roots if all(E(x) > 0 for x in np.linspace(t, 0, 400)[1:])]
+        if not valid:
+            raise ValueError("no adhered solution: the first integral has no admissible θ0")
+        th0 = min(valid, key=abs)
+    else:
+        th0 = float(theta0)
+        if E(th0) < 0:
+            raise ValueError("no adhered solution: θ'(0)² < 0 at the clamp")
+        out["end_moment"] = math.copysign(math.sqrt(2 * E(th0)), th0)  # m0 = −θ'(0), θ'(0) = −sgn(θ0)√(2E)
+    out["theta0"] = th0
+    if abs(E(th0)) < 1e-14 * (1 + abs(e0)):
+        # θ'(0) = 0: integrable 1/√ singularity at θ0; substitute θ = θ0 + sgn·t².
+        # E(θ0 + h) − E(θ0) without cancellation: 2 sin(h/2) (f2 cos(θ0 + h/2) − f1 sin(θ0 + h/2)).
+        sg = -math.copysign(1.0, th0)
+
+        def dE(h: float) -> float:
+            return 2 * math.sin(h / 2) * (f2 * math.cos(th0 + h / 2) - f1 * math.sin(th0 + h / 2))
+
+        out["gamma"] = _quad(lambda t: 2 * t / math.sqrt(2 * dE(sg * t * t)), 0.0, math.sqrt(abs(th0)))
+    else:
+        out["gamma"] = abs(_quad(lambda t: 1 / math.sqrt(2 * E(t)), th0, 0.0))
+    out["front_curvature"] = math.sqrt(2 * E(0.0))
+    return out
+
+
+def peel_shooting(
+    f1: float, f2: float, w: float, m0: float = 0.0, front: str = "seed", guess: tuple[float, float] = (-0.5, 0.5)
+) -> dict[str, float]:
+    """θ0 and γ by shooting with solve_ivp on θ'' = f2 cos θ − f1 sin θ (4.60), independent of (4.203).
+
+    Unknowns (θ0, γ): θ(γ) = 0 and the front condition θ'(γ)²/2 = e0 + f1 (seed: w + f1;
+    anchored: w), from θ(0) = θ0, θ'(0) = −m0. Solved by Newton with finite differences.
+    """
+    target = front_energy(f1, w, front) + f1
+
+    def resid(z):
+        th0, gam = z
+        if not 0 < gam < 1e3:
+            raise ValueError(f"shooting diverged (γ = {gam:g})")
+        sol = solve_ivp(
+            lambda s, y: [y[1], f2 * math.cos(y[0]) - f1 * math.sin(y[0])],
+            (0.0, gam), [th0, -m0], rtol=1e-13, atol=1e-13, method="DOP853",
+        )
+        th, dth = sol.y[:, -1]
+        return np.array([th, 0.5 * dth * dth - target])
+
+    z = np.array(guess, dtype=float)
+    for _ in range(50):
+        r = resid(z)
+        if np.max(np.abs(r)) < 1e-12:
+            break
+        J = np.empty((2, 2))
+        for j in range(2):
+            dz = np.zeros(2)
+            dz[j] = 1e-7
+            J[:, j] = (resid(z + dz) - resid(z - dz)) / 2e-7
+        z = z - np.linalg.solve(J, r)
+    return {"theta0": float(z[0]), "gamma": float(z[1])}
+
+
+def peel_f1_range(f2: float, w: float, m0: float, front: str = "seed", length: float = 1.0) -> tuple[float, float]:
+    """The f1 interval (Fig. 4.29) of the seed's 4.9.3 branch (f1 < 0 side) with 0 < γ < ℓ.
+
+    With c = w − m0²/2, (4.201)₁ reads sin θ0 · (−f2) − f1 cos θ0 = c. Upper end: γ → 0,
+    where θ0 = 0 is the root, f1 = −c; or, when c < −|f2|, the fold where the two roots
+    θ0 merge, f1 = −√(c² − f2²) (γ stays finite there). Lower end: γ(f1) = ℓ by brentq on
+    the quadrature (4.203), or f1 = −w where the front condition θ'(γ⁻)²/2 = w + f1 (4.64)
+    runs out first.
+    """
+    if front != "seed":
+        raise ValueError("the closed-form ends of the range are derived for the seed front")
+    c = w - m0 * m0 / 2
+    upper = -math.sqrt(c * c - f2 * f2) if c < -abs(f2) else -c
+    gam = lambda f1: peel_quadrature(f1, f2, w, m0)["gamma"] - length  # noqa: E731
+    if gam(-w + 1e-12) <= 0:
+        return float(-w), float(upper)
+    lower = brentq(gam, -w + 1e-12, upper - 1e-6, xtol=1e-14, rtol=1e-14)
+    return float(lower), float(upper)
+
+
+def kendall_angle(force: float, w: float) -> float:
+    """Kendall's peel angle φ for a long free segment: P (1 − cos φ) = W_ad."""
+    if not 0 < w / force <= 2:
+        raise ValueError("Kendall's relation needs 0 < w/P ≤ 2")
+    return math.acos(1 - w / force)
+
+
+REFERENCES = {
+    "peel_pull": peel_pull,
+    "peel_clamped": peel_clamped,
+    "peel_quadrature": peel_quadrature,
+}

@@ -1,0 +1,208 @@
+"""The Solution of an equilibrium solve: free boundaries, certificates, dense output."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+
+from .collocation import interpolate
+from .nlp import NLP
+
+_GX, _GW = np.polynomial.legendre.leggauss(16)
+_GX, _GW = (_GX + 1) / 2, _GW / 2
+
+
+@dataclass
+class Solution:
+    """An equilibrium θ*(s) with its free boundaries and certificates.
+
+    Units are the scene's (the catalogue is dimensionless: ℓ = 1, EI = 1). `free` holds
+    free boundaries in units of ℓ; `multipliers` the Lagrange multipliers of the named
+    constraints (Lagrangian Π + λ·g); angles in radians.
+    """
+
+    scene: str
+    params: dict[str, Any]
+    nlp: NLP = field(repr=False)
+    x: np.ndarray = field(repr=False)
+    lam: np.ndarray = field(repr=False)
+    energy: float
+    kkt_residual: float
+    status: str
+    method: str
+    iterations: int
+    solve_time: float
+    error_estimate: float = float("nan")
+    extras: dict[str, Any] = field(default_factory=dict)
+
+    # -- geometry ----------------------------------------------------------------------------
+    @cached_property
+    def _geom(self):
+        starts, lengths, ell = self.nlp.eval_geometry(self.x, self.nlp.pvec(self.params))
+        return starts, lengths, float(ell[0])
+
+    @property
+    def length(self) -> float:
+        return self._geom[2]
+
+    @property
+    def phases(self) -> list[dict[str, Any]]:
+        starts, lengths, _ = self._geom
+        return [
+            {"name": ph.name, "kind": ph.kind, "start": float(s0), "length": float(L)}
+            for ph, s0, L in zip(self.nlp.structure.phases, starts, lengths)
+        ]
+
+    @property
+    def free(self) -> dict[str, float]:
+        """Free boundaries (free phase lengths) in units of ℓ."""
+        ell = self.length
+        return {n: float(self.x[i]) / ell for n, i in self.nlp.free_index.items()}
+
+    @property
+    def multipliers(self) -> dict[str, float]:
+        return {n: float(v) for n, v in zip(self.nlp.g_names, self.lam)}
+
+    @property
+    def theta0(self) -> float:
+        return float(self.theta(0.0)[0])
+
+    @property
+    def thetal(self) -> float:
+        return float(self.theta(self.length)[0])
+
+    @property
+    def end_moment(self) -> float | None:
+        """Reaction moment of a clamp at ξ = 0 (the moment the clamp applies, potential −M θ)."""
+        lam = self.multipliers.get("clamp:start")
+        return None if lam is None else -lam
+
+    # -- dense output --------------------------------------------------------------------------
+    def _eval(self, s, derivative: int, side: str = "+") -> np.ndarray:
+        if side not in ("+", "-"):
+            raise ValueError("side must be '+' (right limit) or '-' (left limit)")
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        out = np.empty_like(s)
+        starts, lengths, ell = self._geom
+        pv = self.nlp.pvec(self.params)
+        for i, ph in enumerate(self.nlp.structure.phases):
+            s0, L = starts[i], lengths[i]
+            last = i == len(starts) - 1
+            if side == "+":
+                mask = (s >= s0) & ((s <= s0 + L) if last else (s < s0 + L))
+            else:
+                mask = ((s >= s0) if i == 0 else (s > s0)) & (s <= s0 + L)
+            if i == 0:
+                mask |= s < s0
+            if last:
+                mask |= s > s0 + L
+            if not mask.any():
+                continue
+            if ph.kind == "free":
+                vals = self.x[self.nlp.theta_slices[ph.name]]
+                tau = np.clip((s[mask] - s0) / L, 0.0, 1.0)
+                out[mask] = interpolate(self.nlp.mesh, vals, tau, derivative) / L**derivative
+            else:
+                from . import expr
+
+                env = dict(zip(self.nlp.structure.numeric, pv))
+                env.update({k: v for k, v in self.params.items() if isinstance(v, str) or v is None})
+                out[mask] = float(expr.evaluate(ph.angle, env)) if derivative == 0 else 0.0
+        return out
+
+    def theta(self, s) -> np.ndarray:
+        """θ(s) [rad] from the collocation polynomials."""
+        return self._eval(s, 0)
+
+    def dtheta(self, s, side: str = "+") -> np.ndarray:
+        """θ'(s) (curvature) from the collocation polynomials; at a phase boundary the
+        right limit (side '+') or the left limit (side '-'), e.g. θ'(γ⁻) at the peel front."""
+        return self._eval(s, 1, side)
+
+    def ddtheta(self, s, side: str = "+") -> np.ndarray:
+        return self._eval(s, 2, side)
+
+    def position(self, s) -> np.ndarray:
+        """r(s) = (X, Y) relative to the anchor point, by Gauss quadrature of t(θ)."""
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        starts, lengths, ell = self._geom
+        a = self.nlp.structure.anchor
+        s_a = starts[a] if a < len(starts) else ell
+        out = np.empty((s.size, 2))
+        for k, sk in enumerate(s):
+            out[k] = self._integrate_tangent(s_a, sk, starts, lengths)
+        return out
+
+    def _integrate_tangent(self, a: float, b: float, starts, lengths) -> np.ndarray:
+        sign = 1.0 if b >= a else -1.0
+        lo, hi = min(a, b), max(a, b)
+        total = np.zeros(2)
+        # integrate piecewise over the collocation intervals (smooth pieces)
+        cuts = [lo, hi]
+        for s0, L in zip(starts, lengths):
+            for tb in self.nlp.mesh.breaks:
+                c = s0 + L * tb
+                if lo < c < hi:
+                    cuts.append(c)
+        cuts = np.unique(cuts)
+        for c0, c1 in zip(cuts[:-1], cuts[1:]):
+            ss = c0 + (c1 - c0) * _GX
+            th = self.theta(ss)
+            total += (c1 - c0) * np.array([np.sum(_GW * np.cos(th)), np.sum(_GW * np.sin(th))])
+        return sign * total
+
+    def _fields(self, s: float, side: str = "+"):
+        before, after, EI, k0, s_a = self.nlp.fields(s, self.x, self.nlp.pvec(self.params))
+        s_a = float(s_a)
+        lever = np.array(before if (s < s_a or (side == "-" and s <= s_a)) else after).ravel()
+        return lever, float(EI), float(k0)
+
+    def contact_force(self, s) -> np.ndarray:
+        """n(s) = −Φ(s): the contact force of the dead loads, statically determined from the anchor."""
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        return np.array([-self._fields(sk)[0] for sk in s])
+
+    def moment(self, s) -> np.ndarray:
+        """m(s) = EI (θ' − κ0), the bending moment (4.33)."""
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        dth = self.dtheta(s)
+        return np.array([f[1] * (dk - f[2]) for dk, f in zip(dth, map(self._fields, s))])
+
+    def material_force(self, s, side: str = "+") -> np.ndarray:
+        """C(s) = ρ0ψ − n·r' − m θ' (4.90), static: EI(θ'−κ0)²/2 − n·t − EI(θ'−κ0)θ'.
+
+        At a phase boundary, the right (side '+') or left ('-') limit."""
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        th, dth = self.theta(s), self.dtheta(s, side)
+        out = np.empty_like(s)
+        for k, sk in enumerate(s):
+            lever, EI, k0 = self._fields(sk, side)
+            m = EI * (dth[k] - k0)
+            out[k] = 0.5 * EI * (dth[k] - k0) ** 2 + lever @ [np.cos(th[k]), np.sin(th[k])] - m * dth[k]
+        return out
+
+    # -- report --------------------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {
+            "scene": self.scene,
+            "params": {k: v for k, v in self.params.items() if v is not None},
+            "free": self.free,
+            "theta0": self.theta0,
+            "thetal": self.thetal,
+            "energy": self.energy,
+            "multipliers": self.multipliers,
+            "kkt_residual": self.kkt_residual,
+            "error_estimate": self.error_estimate,
+            "solve_time_s": self.solve_time,
+            "mesh": {"intervals": self.nlp.mesh.intervals, "degree": self.nlp.mesh.degree},
+            "status": self.status,
+            "method": self.method,
+            "iterations": self.iterations,
+        }
+        if self.end_moment is not None:
+            d["end_moment"] = self.end_moment
+        d.update(self.extras)
+        return d

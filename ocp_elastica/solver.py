@@ -1,0 +1,359 @@
+"""Solvers: `minimize` (IPOPT through casadi.nlpsol, then a KKT Newton polish) and
+`stationary` (Newton on the KKT system, warm-started: finds any equilibrium).
+
+The NLP of a scene structure and mesh is built once and cached; a re-solve after a
+parameter change reuses it. Every Solution carries its certificate (KKT residual,
+discretization error estimate from a companion solve on the coarsened mesh); a solve
+that does not converge or fails its certificate raises SolveError.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+import scipy.optimize
+import scipy.sparse.linalg
+
+from .collocation import Mesh, interpolate
+from .nlp import NLP, Structure, configure
+from .scene import Scene, SceneError
+from .scene import load as load_scene
+from .solution import Solution
+
+# IPOPT statuses taken as converged; the KKT certificate is then checked independently.
+_IPOPT_OK = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Search_Direction_Becomes_Too_Small")
+KKT_TOL = 1e-9  # certificate: ‖∇Π + Jᵀλ‖∞ and ‖g‖∞ at the solution
+_CACHE: dict[tuple, NLP] = {}
+
+
+class SolveError(RuntimeError):
+    """The solver did not converge, or the solution failed its certificate."""
+
+
+class NoEquilibrium(SceneError):
+    """No equilibrium of the declared kind exists (e.g. a free boundary leaves the rod)."""
+
+
+def get_nlp(structure: Structure, mesh: Mesh) -> NLP:
+    """The cached NLP of this structure on this mesh (built on first use)."""
+    key = (structure.key(), mesh.key())
+    nlp = _CACHE.get(key)
+    if nlp is None:
+        nlp = _CACHE[key] = NLP(structure, mesh)
+    return nlp
+
+
+def clear_cache() -> None:
+    _CACHE.clear()
+
+
+def _resolve(scene: Scene | str, params: dict | None, intervals: int, degree: int, mesh: Mesh | None):
+    if isinstance(scene, str):
+        scene = load_scene(scene)
+    values = scene.params(params)
+    scene.check_admissible(values)
+    mesh = mesh or Mesh.uniform(intervals, degree)
+    return scene, values, get_nlp(configure(scene, values), mesh)
+
+
+def solve(
+    scene: Scene | str,
+    params: dict[str, Any] | None = None,
+    *,
+    intervals: int = 10,
+    degree: int = 6,
+    mesh: Mesh | None = None,
+    method: str = "auto",
+    start: Solution | None = None,
+    estimate_error: bool = True,
+    error_tol: float | None = 1e-6,
+) -> Solution:
+    """Solve a scene for an equilibrium.
+
+    method: 'auto' (default: 'minimize', and where no interior minimum exists, the
+    stationary points of the reduced energy), 'minimize' (IPOPT, finds minima of Π; then
+    a Newton polish), 'stationary' (Newton on the KKT system from `start`; without a
+    start, from a scan of the reduced energy Π(γ) over the free boundary: finds any
+    equilibrium, stable or not).
+    start: a previous Solution (any mesh) used as the initial guess (warm start).
+    error_tol: raise SolveError when the error estimate exceeds it (None: accept any);
+    among several equilibria found, those within it compete for the lowest energy.
+    """
+    t0 = time.perf_counter()
+    if method not in ("auto", "minimize", "stationary"):
+        raise ValueError(f"method must be 'auto', 'minimize' or 'stationary', got {method!r}")
+    scene, values, nlp = _resolve(scene, params, intervals, degree, mesh)
+    pv = nlp.pvec(values)
+    x0, lam0 = _start(nlp, values, start)
+    if method == "stationary" and start is not None:
+        x, lam, iters = _newton(nlp, x0, lam0, pv, maxiter=60)
+        candidates, status = [(x, lam)], "converged"
+    elif method == "stationary":
+        candidates, iters, status = _scan(nlp, values, pv)
+    else:
+        try:
+            x, lam, iters, status = _ipopt(nlp, values, x0, lam0, pv)
+            x, lam, it2 = _newton(nlp, x, lam, pv)
+            iters += it2
+            candidates = [(x, lam)]
+            if method == "auto" and kkt_residual(nlp, x, lam, pv) > KKT_TOL:
+                candidates, iters, status = _scan(nlp, values, pv)
+        except (NoEquilibrium, SolveError):
+            if method == "minimize" or not nlp.free_index:
+                raise
+            candidates, iters, status = _scan(nlp, values, pv)
+    sols = [_certify(scene, values, nlp, x, lam, pv, status, method, iters, t0) for x, lam in candidates]
+    if estimate_error:
+        for sol in sols:
+            sol.error_estimate = _error_estimate(scene, values, nlp, sol)
+        if error_tol is not None:
+            good = [s for s in sols if s.error_estimate <= error_tol]
+            if not good:
+                worst = min(s.error_estimate for s in sols)
+                raise SolveError(
+                    f"error estimate {worst:.3g} exceeds error_tol = {error_tol:.3g}: refine the mesh "
+                    f"(--intervals/--degree) or raise error_tol"
+                )
+            sols = good
+    sol = min(sols, key=lambda s: s.energy)  # of several equilibria, the one of lowest energy
+    sol.solve_time = time.perf_counter() - t0
+    return sol
+
+
+def _start(nlp: NLP, values: dict, start: Solution | None) -> tuple[np.ndarray, np.ndarray]:
+    if start is None:
+        return nlp.default_start(values), np.zeros(nlp.ng)
+    if start.nlp is nlp:
+        return start.x.copy(), start.lam.copy()
+    if start.nlp.structure.key() != nlp.structure.key():
+        return nlp.default_start(values), np.zeros(nlp.ng)
+    return transfer(start, nlp), start.lam.copy()
+
+
+def transfer(sol: Solution, nlp: NLP) -> np.ndarray:
+    """Interpolate a solution onto another mesh of the same structure."""
+    x = np.zeros(nlp.nx)
+    tau = nlp.mesh.node_tau()
+    for name, sl in nlp.theta_slices.items():
+        x[sl] = interpolate(sol.nlp.mesh, sol.x[sol.nlp.theta_slices[name]], tau)
+    for name, i in nlp.free_index.items():
+        x[i] = sol.x[sol.nlp.free_index[name]]
+    return x
+
+
+def _ipopt(nlp: NLP, values: dict, x0, lam0, pv):
+    lbx, ubx = nlp.bounds(values)
+    x0 = np.clip(x0, lbx, ubx)
+    res = nlp.ipopt(x0=x0, p=pv, lbg=0.0, ubg=0.0, lbx=lbx, ubx=ubx, lam_g0=lam0)
+    stats = nlp.ipopt.stats()
+    status = stats["return_status"]
+    if status not in _IPOPT_OK:
+        raise SolveError(f"IPOPT did not converge: {status} after {stats['iter_count']} iterations")
+    x = np.array(res["x"]).ravel()
+    _check_interior(nlp, values, x)
+    return x, np.array(res["lam_g"]).ravel(), int(stats["iter_count"]), status
+
+
+def _scan(nlp: NLP, values: dict, pv, points: int = 12):
+    """Stationary points of the reduced energy Π(γ) = min_θ Π(θ, γ) over one free boundary.
+
+    IPOPT minimizes over θ at fixed γ on a grid of the free boundary's range; the
+    reduced gradient dΠ/dγ is minus the bound multiplier of γ. A sign change brackets an
+    equilibrium; a few secant steps narrow it and Newton on the KKT system converges.
+    Returns all equilibria found ([(x, λ)], iterations, status).
+    """
+    if len(nlp.free_index) != 1:
+        raise SolveError("the reduced-energy scan needs exactly one free boundary; give a start")
+    (name, i), = nlp.free_index.items()
+    lbx, ubx = nlp.bounds(values)
+    # linear in the free boundary's range, and geometric toward its lower end (thin layers)
+    span = ubx[i] - lbx[i]
+    geometric = lbx[i] + span * np.geomspace(1e-4, 0.5 / points, 8)
+    grid = np.unique(np.concatenate([geometric, np.linspace(lbx[i], ubx[i], points + 2)[1:-1]]))
+    iters = 0
+    samples = []
+    x_prev = nlp.default_start(values)
+    for gam in grid:
+        out = fixed_boundary_solve(nlp, values, pv, {name: gam}, x_prev)
+        if out is None:
+            samples.append(None)
+            continue
+        x_prev, lam, dpi, it = out
+        iters += it
+        samples.append((gam, dpi, x_prev, lam))
+    candidates = []
+    for a, b in zip(samples[:-1], samples[1:]):
+        if a is None or b is None or np.sign(a[1]) == np.sign(b[1]):
+            continue
+        cache: dict[float, tuple] = {}
+
+        def reduced_gradient(g: float, warm=a[2], cache=cache) -> float:
+            out = fixed_boundary_solve(nlp, values, pv, {name: g}, warm)
+            if out is None:
+                raise SolveError(f"the fixed-{name} solve failed at {name} = {g:.6g}")
+            cache[g] = out
+            return out[2]
+
+        try:
+            root = scipy.optimize.brentq(reduced_gradient, a[0], b[0], xtol=1e-9 * (ubx[i] - lbx[i]), maxiter=60)
+        except SolveError:
+            continue
+        g_best = min(cache, key=lambda g: abs(g - root))
+        out = cache[g_best]
+        iters += sum(c[3] for c in cache.values())
+        guess = (g_best, out[2], out[0], out[1])
+        x, lam, it = _newton(nlp, guess[2], guess[3], pv, maxiter=40)
+        iters += it
+        if kkt_residual(nlp, x, lam, pv) <= KKT_TOL and lbx[i] < x[i] < ubx[i]:
+            candidates.append((x, lam))
+    if not candidates:
+        raise NoEquilibrium(
+            f"no equilibrium with the free boundary {name} inside the rod: the reduced energy has no "
+            f"stationary point for {name} in ({lbx[i]:.3g}, {ubx[i]:.3g}) for {_fmt_params(values)}"
+        )
+    return candidates, iters, f"stationary (reduced-energy scan, {len(candidates)} found)"
+
+
+def fixed_boundary_solve(nlp: NLP, values: dict, pv, fixed: dict[str, float], x0):
+    """Minimize Π over θ with the free boundaries held at `fixed`.
+
+    Returns (x, λ, dΠ_red/dγ for the first fixed boundary, iterations), or None on failure.
+    """
+    lbx, ubx = nlp.bounds(values)
+    x0 = np.array(x0, dtype=float)
+    for name, val in fixed.items():
+        j = nlp.free_index[name]
+        lbx[j] = ubx[j] = x0[j] = val
+    res = nlp.ipopt(x0=x0, p=pv, lbg=0.0, ubg=0.0, lbx=lbx, ubx=ubx)
+    stats = nlp.ipopt.stats()
+    if stats["return_status"] not in _IPOPT_OK:
+        return None
+    j = nlp.free_index[next(iter(fixed))]
+    return (
+        np.array(res["x"]).ravel(),
+        np.array(res["lam_g"]).ravel(),
+        -float(res["lam_x"][j]),
+        int(stats["iter_count"]),
+    )
+
+
+def _check_interior(nlp: NLP, values: dict, x: np.ndarray) -> None:
+    lbx, ubx = nlp.bounds(values)
+    for name, i in nlp.free_index.items():
+        span = ubx[i] - lbx[i]
+        if x[i] <= lbx[i] + 1e-7 * span or x[i] >= ubx[i] - 1e-7 * span:
+            side = "lower" if x[i] <= lbx[i] + 1e-7 * span else "upper"
+            what = {"lower": "the phase it bounds vanishes", "upper": "it reaches the end of the rod"}[side]
+            raise NoEquilibrium(
+                f"no equilibrium with the free boundary {name} inside the rod: {name} = {x[i]:.6g} hit its "
+                f"{side} bound ({what}) for {_fmt_params(values)}"
+            )
+
+
+def _fmt_params(values: dict) -> str:
+    items = (f"{k} = {v:.6g}" if isinstance(v, float) else f"{k} = {v}" for k, v in values.items() if v is not None)
+    return ", ".join(items)
+
+
+def _newton(nlp: NLP, x, lam, pv, tol: float = 1e-12, maxiter: int = 8):
+    """Damped Newton on the KKT system r(x, λ) = 0; returns the last iterate.
+
+    Stops at ‖r‖∞ ≤ tol, or at the round-off floor (a full step that no longer halves
+    a residual already below 1e-9), or when no step along the Newton direction helps.
+    """
+    z = np.concatenate([x, lam])
+    nx = nlp.nx
+    r, K = nlp.eval_kkt(z[:nx], z[nx:], pv)
+    norm = np.max(np.abs(r)) if r.size else 0.0
+    it = 0
+    while it < maxiter and norm > tol:
+        dz = _kkt_solve(K, -r)
+        if dz is None or not np.all(np.isfinite(dz)):
+            break
+        t, accepted = 1.0, None
+        while t >= 1e-4:
+            zt = z + t * dz
+            rt, Kt = nlp.eval_kkt(zt[:nx], zt[nx:], pv)
+            nt = np.max(np.abs(rt))
+            if np.isfinite(nt) and nt < (1 - 1e-4 * t) * norm:
+                accepted = (zt, rt, Kt, nt)
+                break
+            if norm < 1e-9:
+                break  # round-off floor: no line search there
+            t *= 0.5
+        it += 1
+        if accepted is None:
+            break
+        floor = norm < 1e-9 and accepted[3] > 0.5 * norm
+        z, r, K, norm = accepted
+        if floor:
+            break
+    return z[:nx], z[nx:], it
+
+
+def _kkt_solve(K, rhs: np.ndarray) -> np.ndarray | None:
+    try:
+        if isinstance(K, np.ndarray):
+            return np.linalg.solve(K, rhs)
+        return scipy.sparse.linalg.splu(K).solve(rhs)
+    except (np.linalg.LinAlgError, RuntimeError, ValueError):
+        return None
+
+
+def kkt_residual(nlp: NLP, x, lam, pv) -> float:
+    r, _ = nlp.eval_kkt(x, lam, pv)
+    return float(np.max(np.abs(r))) if r.size else 0.0
+
+
+def _certify(scene, values, nlp, x, lam, pv, status, method, iters, t0) -> Solution:
+    res = kkt_residual(nlp, x, lam, pv)
+    if not np.all(np.isfinite(x)) or not res <= KKT_TOL:
+        raise SolveError(
+            f"{method} solve of {scene.name} did not reach an equilibrium: KKT residual {res:.3g} > {KKT_TOL:g} "
+            f"after {iters} iterations ({status}) for {_fmt_params(values)}"
+        )
+    _check_interior(nlp, values, x)
+    energy = float(nlp.fg(x, pv)[0])
+    return Solution(
+        scene=scene.name,
+        params=dict(values),
+        nlp=nlp,
+        x=x,
+        lam=lam,
+        energy=energy,
+        kkt_residual=res,
+        status=status,
+        method=method,
+        iterations=iters,
+        solve_time=time.perf_counter() - t0,
+    )
+
+
+def _error_estimate(scene, values, nlp: NLP, sol: Solution) -> float:
+    """Discretization error estimate of the free boundaries and end angles.
+
+    A companion stationary solve on the coarsened mesh (every other breakpoint; one
+    degree lower on a single interval) gives the difference Δ of the reported
+    quantities; with the nodal order p = 2d − 1 of Radau collocation the estimate is
+    Δ / (2^p − 1) (Richardson), floored at the round-off level of the solve.
+    """
+    mesh = nlp.mesh
+    if mesh.intervals > 1:
+        coarse, ratio = mesh.coarsened(), (mesh.intervals / mesh.coarsened().intervals)
+        p = 2 * mesh.degree - 1
+        factor = ratio**p - 1.0
+    elif mesh.degree > 1:
+        coarse, factor = Mesh(mesh.breaks, mesh.degree - 1), 1.0
+    else:
+        return float("nan")
+    cnlp = get_nlp(nlp.structure, coarse)
+    pv = nlp.pvec(values)
+    xc, lc, _ = _newton(cnlp, transfer(sol, cnlp), sol.lam.copy(), pv, maxiter=20)
+    if kkt_residual(cnlp, xc, lc, pv) > 1e-7:
+        return float("inf")
+    csol = Solution(scene.name, dict(values), cnlp, xc, lc, 0.0, 0.0, "", "", 0, 0.0)
+    diffs = [abs(sol.free[n] - csol.free[n]) for n in sol.free]
+    diffs += [abs(sol.theta0 - csol.theta0), abs(sol.thetal - csol.thetal)]
+    return float(max(max(diffs) / factor, 1e-15))

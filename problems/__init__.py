@@ -1,0 +1,1 @@
+"""The scene catalogue (declarative TOML files), installed as package data."""

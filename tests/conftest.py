@@ -1,0 +1,21 @@
+"""Shared test helpers: references are computed here, in the tests, by scipy (never stored)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+
+def rel(a: float, b: float) -> float:
+    """Relative error of a against the reference b."""
+    return abs(a - b) / max(abs(b), 1e-300)
+
+
+@pytest.fixture
+def seed_493():
+    """Parameters of the seed's peeling-stability example (section 4.9.3, Fig. 4.27)."""
+    return {"f2": -1.0, "w": 6.0, "m0": -3.0}
+
+
+F1_493 = [-2.0, -3.0, -4.0, -5.0, -5.9]
+HALF_PI = np.pi / 2

@@ -1,12 +1,14 @@
 """ocp-elastica: equilibria of planar elastic rods as arc-length optimal control problems."""
 
 from .collocation import Mesh
+from .errors import ExpressionError, Inadmissible, NoEquilibrium, SceneError, SolveError
 from .rod import Rod
-from .scene import Inadmissible, Scene, SceneError, catalogue, load
+from .scene import Scene, catalogue, load
 from .solution import Solution
-from .solver import NoEquilibrium, SolveError, solve
+from .solver import solve
 
 __all__ = [
+    "ExpressionError",
     "Inadmissible",
     "Mesh",
     "NoEquilibrium",

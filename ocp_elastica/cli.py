@@ -18,8 +18,8 @@ import sys
 from typing import Any
 
 from . import scene as scene_mod
-from .scene import SceneError
-from .solver import SolveError, solve
+from .errors import SceneError, SolveError
+from .solver import solve
 
 EXIT_INPUT, EXIT_SOLVE = 2, 3
 

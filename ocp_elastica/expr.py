@@ -15,6 +15,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from .errors import ExpressionError
+
 _FUNCS = {
     "sin": (math.sin, ca.sin),
     "cos": (math.cos, ca.cos),
@@ -30,10 +32,6 @@ _FUNCS = {
     "max": (max, ca.fmax),
 }
 _CONSTS = {"pi": math.pi, "None": None, "True": True, "False": False}
-
-
-class ExpressionError(ValueError):
-    """An expression in a scene file is malformed or refers to an unknown name."""
 
 
 @lru_cache(maxsize=1024)

@@ -24,7 +24,8 @@ import scipy.sparse
 
 from . import expr
 from .collocation import Mesh
-from .scene import Phase, Scene, SceneError, Term, pick
+from .errors import SceneError
+from .scene import Phase, Scene, Term, pick
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
 _GL_X, _GL_W = (_GL_X + 1) / 2, _GL_W / 2

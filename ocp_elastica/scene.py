@@ -13,12 +13,13 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
 from . import expr
+from .errors import Inadmissible, SceneError
 from .rod import Rod
 
 
@@ -32,14 +33,6 @@ def _catalogue_dir() -> Path:
 
 
 CATALOGUE = _catalogue_dir()
-
-
-class SceneError(ValueError):
-    """A scene file is malformed, or a parameter value is unknown or outside its range."""
-
-
-class Inadmissible(SceneError):
-    """The parameters admit no equilibrium of the kind the scene describes."""
 
 
 @dataclass(frozen=True)
@@ -131,6 +124,7 @@ class Rule:
     max: str | None = None
     why: str = ""
     when: str | None = None
+    open: bool = False  # strict inequalities
 
 
 @dataclass(frozen=True)
@@ -179,15 +173,18 @@ class Scene:
             v = values[rule.param]
             lo = -math.inf if rule.min is None else float(expr.evaluate(pick(rule.min, values), env))
             hi = math.inf if rule.max is None else float(expr.evaluate(pick(rule.max, values), env))
-            if not lo <= v <= hi:
+            inside = lo < v < hi if rule.open else lo <= v <= hi
+            if not inside:
                 others = ", ".join(
                     f"{k} = {_fmt(x) if isinstance(x, float) else x}"
                     for k, x in values.items()
                     if k != rule.param and x is not None
                 )
+                brackets = "()" if rule.open else "[]"
                 raise Inadmissible(
                     f"no equilibrium: {rule.param} = {_fmt(v)} is outside the admissible range "
-                    f"[{_fmt(lo)}, {_fmt(hi)}] for {others}" + (f" ({rule.why})" if rule.why else "")
+                    f"{brackets[0]}{_fmt(lo)}, {_fmt(hi)}{brackets[1]} for {others}"
+                    + (f" ({rule.why})" if rule.why else "")
                 )
 
     def numeric_names(self) -> list[str]:
@@ -231,6 +228,17 @@ def _load_file(path: str, mtime_ns: int) -> Scene:
     return from_dict(data, source=path)
 
 
+def _make(cls, where: str, what: str, data: Any):
+    """cls(**data) with a clear message for a non-table or an unknown key."""
+    if not isinstance(data, dict):
+        raise SceneError(f"{where}: {what} must be a table, got {data!r}")
+    known = {f.name for f in fields(cls)}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise SceneError(f"{where}: {what} has unknown key {unknown[0]!r}; known keys: {', '.join(sorted(known))}")
+    return cls(**data)
+
+
 def from_dict(data: dict, source: str | None = None) -> Scene:
     """Build and validate a Scene from the dictionary form of a scene file."""
     where = source or "scene"
@@ -243,11 +251,14 @@ def from_dict(data: dict, source: str | None = None) -> Scene:
                 spec["choices"] = tuple(spec["choices"])
             if "replaces" in spec:
                 spec["replaces"] = tuple(spec["replaces"])
-            params[pname] = ParamSpec(name=pname, **spec)
-        rod = Rod(**{k: (tuple(v) if k == "gravity" else v) for k, v in data.get("rod", {}).items()})
-        phases = tuple(Phase(**p) for p in data["phases"])
-        terms = tuple(Term(**t) for t in data.get("terms", []))
-        rules = tuple(Rule(**r) for r in data.get("admissible", []))
+            params[pname] = _make(ParamSpec, where, f"parameter {pname}", dict(spec, name=pname))
+        rod_data = {k: (tuple(v) if k == "gravity" else v) for k, v in data.get("rod", {}).items()}
+        rod = _make(Rod, where, "[rod]", rod_data)
+        phases = tuple(_make(Phase, where, f"phase {i + 1}", p) for i, p in enumerate(data["phases"]))
+        terms = tuple(_make(Term, where, f"term {i + 1}", t) for i, t in enumerate(data.get("terms", [])))
+        rules = tuple(
+            _make(Rule, where, f"admissible rule {i + 1}", r) for i, r in enumerate(data.get("admissible", []))
+        )
         scene = Scene(
             name=name,
             title=str(data.get("title", name)),

@@ -17,8 +17,9 @@ import scipy.optimize
 import scipy.sparse.linalg
 
 from .collocation import Mesh, interpolate
+from .errors import NoEquilibrium, SolveError
 from .nlp import NLP, Structure, configure
-from .scene import Scene, SceneError
+from .scene import Scene
 from .scene import load as load_scene
 from .solution import Solution
 
@@ -26,14 +27,6 @@ from .solution import Solution
 _IPOPT_OK = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Search_Direction_Becomes_Too_Small")
 KKT_TOL = 1e-9  # certificate: ‖∇Π + Jᵀλ‖∞ and ‖g‖∞ at the solution
 _CACHE: dict[tuple, NLP] = {}
-
-
-class SolveError(RuntimeError):
-    """The solver did not converge, or the solution failed its certificate."""
-
-
-class NoEquilibrium(SceneError):
-    """No equilibrium of the declared kind exists (e.g. a free boundary leaves the rod)."""
 
 
 def get_nlp(structure: Structure, mesh: Mesh) -> NLP:

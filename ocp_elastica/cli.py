@@ -1,6 +1,7 @@
 """The `ocp-elastica` command.
 
     ocp-elastica solve SCENE [--set NAME=VALUE ...] [--intervals N] [--degree D] [--json]
+    ocp-elastica range SCENE --param NAME [--set NAME=VALUE ...] [--json]
     ocp-elastica demo [--json]
     ocp-elastica list
     ocp-elastica show SCENE
@@ -93,6 +94,24 @@ def cmd_solve(args) -> int:
     return 0
 
 
+def cmd_range(args) -> int:
+    from .continuation import admissible_range
+
+    sc = scene_mod.load(args.scene)
+    params = _parse_set(args.set or [], sc)
+    if args.param not in sc.numeric_names():
+        raise SceneError(f"--param must be a numeric parameter of {sc.name}: one of {', '.join(sc.numeric_names())}")
+    lo, hi = admissible_range(sc, args.param, params, intervals=args.intervals, degree=args.degree)
+    d = {"scene": sc.name, "param": args.param, "lower": {"value": lo.value, "reason": lo.reason},
+         "upper": {"value": hi.value, "reason": hi.reason}}
+    if args.json:
+        print(json.dumps(_clean(d)))
+    else:
+        print(f"{args.param} in ({lo.value:.12g}, {hi.value:.12g}) on the branch through the given parameters")
+        print(f"  lower end: {lo.reason}\n  upper end: {hi.reason}")
+    return 0
+
+
 def cmd_demo(args) -> int:
     from .demo import run_demo
 
@@ -127,6 +146,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", action="store_true", help="print exactly one JSON object")
     p.add_argument("--plot", metavar="FILE.png", help="render the shape and θ(s) to a PNG")
     p.set_defaults(fn=cmd_solve)
+    p = sub.add_parser("range", help="the admissible range of a parameter along the equilibrium branch")
+    p.add_argument("scene")
+    p.add_argument("--param", required=True, help="the numeric parameter to vary")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE", help="the starting parameters (repeatable)")
+    p.add_argument("--intervals", type=int, default=10)
+    p.add_argument("--degree", type=int, default=6)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(fn=cmd_range)
     p = sub.add_parser("demo", help="solve the seed's scenes and print a results table")
     p.add_argument("--json", action="store_true")
     p.set_defaults(fn=cmd_demo)

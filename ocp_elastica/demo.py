@@ -8,6 +8,7 @@ import time
 from typing import Any
 
 from . import references
+from .continuation import admissible_range
 from .scene import catalogue, load
 from .solution import Solution
 from .solver import solve
@@ -36,12 +37,18 @@ def run_cases() -> list[dict[str, Any]]:
     rows = []
     for name, case in seed_cases():
         t0 = time.perf_counter()
-        sol = solve(name, case.get("params", {}), **case.get("mesh", {}))
+        if case.get("kind", "solve") == "range":
+            lo, hi = admissible_range(name, case["param"], case.get("params", {}))
+            values, estimate = {"lower": lo.value, "upper": hi.value}, float("nan")
+        else:
+            sol = solve(name, case.get("params", {}), **case.get("mesh", {}))
+            values = {key: quantity(sol, key) for key in case["compare"]}
+            estimate = sol.error_estimate
         elapsed = time.perf_counter() - t0
         ref_fn = references.REFERENCES[case["reference"]]
         ref = ref_fn(**case["args"])
         for key in case["compare"]:
-            val, rv = quantity(sol, key), ref[key]
+            val, rv = values[key], ref[key]
             rows.append(
                 {
                     "scene": name,
@@ -51,7 +58,7 @@ def run_cases() -> list[dict[str, Any]]:
                     "reference": rv,
                     "reference_kind": case["reference"],
                     "rel_error": abs(val - rv) / max(abs(rv), 1e-300),
-                    "error_estimate": sol.error_estimate,
+                    "error_estimate": estimate,
                     "time_s": elapsed,
                 }
             )

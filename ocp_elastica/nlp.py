@@ -288,6 +288,14 @@ class NLP:
         return ca.Function("kkt", [self.x, lam, self.p], [r, K])
 
     @cached_property
+    def kkt_p(self) -> Buffered:
+        """(x, λ, p) ↦ ∂r/∂p (dense, column j for the j-th numeric parameter)."""
+        lam = ca.SX.sym("lam", self.ng)
+        grad = ca.gradient(self.f + ca.dot(lam, self.g), self.x)
+        r = ca.vertcat(grad, self.g)
+        return Buffered(ca.Function("kkt_p", [self.x, lam, self.p], [ca.densify(ca.jacobian(r, self.p))]))
+
+    @cached_property
     def ipopt(self) -> ca.Function:
         opts = {
             "ipopt.print_level": 0,

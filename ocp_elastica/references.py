@@ -163,8 +163,14 @@ def kendall_angle(force: float, w: float) -> float:
     return math.acos(1 - w / force)
 
 
+def peel_f1_range_ends(f2: float, w: float, m0: float) -> dict[str, float]:
+    lower, upper = peel_f1_range(f2, w, m0)
+    return {"lower": lower, "upper": upper}
+
+
 REFERENCES = {
     "peel_pull": peel_pull,
     "peel_clamped": peel_clamped,
     "peel_quadrature": peel_quadrature,
+    "peel_f1_range": peel_f1_range_ends,
 }

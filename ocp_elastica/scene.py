@@ -181,11 +181,13 @@ class Scene:
                     if k != rule.param and x is not None
                 )
                 brackets = "()" if rule.open else "[]"
-                raise Inadmissible(
+                exc = Inadmissible(
                     f"no equilibrium: {rule.param} = {_fmt(v)} is outside the admissible range "
                     f"{brackets[0]}{_fmt(lo)}, {_fmt(hi)}{brackets[1]} for {others}"
                     + (f" ({rule.why})" if rule.why else "")
                 )
+                exc.why = rule.why or f"the admissible range of {rule.param}"
+                raise exc
 
     def numeric_names(self) -> list[str]:
         return [n for n, s in self.parameters.items() if s.choices is None]

@@ -11,7 +11,7 @@ The quadrature of Π uses the Radau weights (exact for polynomials of degree
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import cache
+from functools import cache, lru_cache
 
 import casadi as ca
 import numpy as np
@@ -72,7 +72,7 @@ class Mesh:
     def uniform(cls, intervals: int, degree: int) -> Mesh:
         if int(intervals) != intervals or intervals < 1:
             raise ValueError(f"intervals must be an integer ≥ 1, got {intervals}")
-        return cls(tuple(np.linspace(0.0, 1.0, int(intervals) + 1)), degree)
+        return _uniform(int(intervals), int(degree))
 
     @classmethod
     def from_breaks(cls, breaks, degree: int) -> Mesh:
@@ -162,3 +162,15 @@ def lagrange_basis(sch: RadauScheme, x: np.ndarray, derivative: int = 0) -> np.n
         else:
             raise ValueError("derivative must be 0, 1 or 2")
     return out
+
+
+@lru_cache(maxsize=64)
+def transfer_matrix(source: Mesh, target: Mesh) -> np.ndarray:
+    """T with T @ v = the source mesh's collocation polynomial of nodal values v at the target nodes."""
+    n = source.n_nodes
+    return np.column_stack([interpolate(source, np.eye(n)[:, j], target.node_tau()) for j in range(n)])
+
+
+@lru_cache(maxsize=256)
+def _uniform(intervals: int, degree: int) -> Mesh:
+    return Mesh(tuple(float(b) for b in np.linspace(0.0, 1.0, intervals + 1)), degree)

@@ -48,8 +48,7 @@ def sensitivity(sol: Solution, param: str) -> dict[str, Any]:
 
 def _with(sol: Solution, x, lam, values) -> Solution:
     nlp = sol.nlp
-    new = replace(sol, x=x, lam=lam, params=values, energy=float(nlp.fg(x, nlp.pvec(values))[0]))
-    new.__dict__.pop("_geom", None)
+    new = replace(sol, x=x, lam=lam, params=values, energy=float(nlp.eval_fg(x, nlp.pvec(values))[0][0]))
     new.kkt_residual = kkt_residual(nlp, x, lam, nlp.pvec(values))
     return new
 

@@ -47,7 +47,43 @@ class Structure:
 
 
 def configure(scene: Scene, values: dict) -> Structure:
-    """Resolve choices and conditions of a scene for parameter values (validated)."""
+    """Resolve choices and conditions of a scene for parameter values (validated).
+
+    The structure depends on the numeric values only through which loads vanish; when every
+    load is a plain parameter name or number, that is the pattern of zero parameters, and the
+    result is cached on (choices, unset parameters, zero pattern).
+    """
+    sig = _signature(scene, values)
+    if sig is not None:
+        hit = _CONFIGURED.get(sig)
+        if hit is None:
+            hit = _CONFIGURED[sig] = _configure(scene, values)
+        return hit
+    return _configure(scene, values)
+
+
+_CONFIGURED: dict[tuple, Structure] = {}
+
+
+def _signature(scene: Scene, values: dict) -> tuple | None:
+    def simple(v) -> bool:
+        if isinstance(v, dict):
+            return False
+        if isinstance(v, (list, tuple)):
+            return all(simple(c) for c in v)
+        return isinstance(v, (int, float)) or (isinstance(v, str) and v.isidentifier())
+
+    if not all(simple(t.value) for t in scene.terms if t.kind in ("force", "moment")):
+        return None
+    if scene.rod.weight is not None and not simple(scene.rod.weight):
+        return None
+    return (
+        id(scene),
+        tuple((k, v if not isinstance(v, float) else v == 0.0) for k, v in values.items()),
+    )
+
+
+def _configure(scene: Scene, values: dict) -> Structure:
     phases = tuple(
         Phase(
             name=p.name,
@@ -253,8 +289,21 @@ class NLP:
             [s_sym, self.x, self.p],
             [ca.vertcat(*lever(s_sym, True)), ca.vertcat(*lever(s_sym, False)), EI_s, k0_s, s_anchor],
         )
+        th_start = end_theta["start"] if end_theta["start"] is not None else expr.evaluate(first.angle, env)
+        th_end = end_theta["end"] if end_theta["end"] is not None else expr.evaluate(last.angle, env)
+        self.ends = ca.Function("ends", [self.x, self.p], [ca.vertcat(th_start, th_end)])
         self.geometry = ca.Function("geometry", [self.x, self.p], [ca.vertcat(*starts), ca.vertcat(*lengths), ell])
         self.fg = ca.Function("fg", [self.x, self.p], [self.f, self.g])
+
+    @cached_property
+    def eval_ends(self) -> Buffered:
+        """(x, p) ↦ (θ(0), θ(ℓ))."""
+        return Buffered(self.ends)
+
+    @cached_property
+    def eval_fg(self) -> Buffered:
+        """(x, p) ↦ (Π, g)."""
+        return Buffered(self.fg)
 
     @cached_property
     def eval_geometry(self) -> Buffered:
@@ -301,8 +350,8 @@ class NLP:
             "ipopt.print_level": 0,
             "ipopt.sb": "yes",
             "print_time": False,
-            "ipopt.tol": 1e-11,
-            "ipopt.acceptable_tol": 1e-9,
+            "ipopt.tol": 1e-9,
+            "ipopt.acceptable_tol": 1e-7,
             "ipopt.max_iter": 500,
         }
         return ca.nlpsol("ipopt", "ipopt", {"x": self.x, "p": self.p, "f": self.f, "g": self.g}, opts)

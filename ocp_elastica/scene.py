@@ -211,14 +211,22 @@ def catalogue() -> list[str]:
 
 
 def load(name_or_path: str | Path) -> Scene:
-    """A scene from the catalogue by name, or from a TOML file by path."""
+    """A scene from the catalogue by name, or from a TOML file by path (re-read when it changes)."""
+    if isinstance(name_or_path, str) and name_or_path in _CATALOGUE_SCENES:
+        return _CATALOGUE_SCENES[name_or_path]  # installed catalogue files do not change
     path = Path(name_or_path)
     if not path.suffix and not path.exists():
         path = CATALOGUE / f"{name_or_path}.toml"
     if not path.is_file():
         raise SceneError(f"no scene {str(name_or_path)!r}: not a file, and the catalogue has {', '.join(catalogue())}")
     path = path.resolve()
-    return _load_file(str(path), path.stat().st_mtime_ns)
+    scene = _load_file(str(path), path.stat().st_mtime_ns)
+    if isinstance(name_or_path, str) and path.parent == CATALOGUE.resolve() and path.stem == name_or_path:
+        _CATALOGUE_SCENES[name_or_path] = scene
+    return scene
+
+
+_CATALOGUE_SCENES: dict[str, Scene] = {}
 
 
 @lru_cache(maxsize=128)

@@ -66,13 +66,19 @@ class Solution:
     def multipliers(self) -> dict[str, float]:
         return {n: float(v) for n, v in zip(self.nlp.g_names, self.lam)}
 
+    @cached_property
+    def _ends(self) -> np.ndarray:
+        return self.nlp.eval_ends(self.x, self.nlp.pvec(self.params))[0]
+
     @property
     def theta0(self) -> float:
-        return float(self.theta(0.0)[0])
+        """θ(0) [rad]."""
+        return float(self._ends[0])
 
     @property
     def thetal(self) -> float:
-        return float(self.theta(self.length)[0])
+        """θ(ℓ) [rad]."""
+        return float(self._ends[1])
 
     @property
     def end_moment(self) -> float | None:

@@ -16,7 +16,7 @@ import numpy as np
 import scipy.optimize
 import scipy.sparse.linalg
 
-from .collocation import Mesh, interpolate
+from .collocation import Mesh, transfer_matrix
 from .errors import NoEquilibrium, SolveError
 from .nlp import NLP, Structure, configure
 from .scene import Scene
@@ -81,23 +81,23 @@ def solve(
     pv = nlp.pvec(values)
     x0, lam0 = _start(nlp, values, start)
     if method == "stationary" and start is not None:
-        x, lam, iters = _newton(nlp, x0, lam0, pv, maxiter=60)
-        candidates, status = [(x, lam)], "converged"
+        x, lam, iters, res = _newton(nlp, x0, lam0, pv, maxiter=60)
+        candidates, status = [(x, lam, res)], "converged"
     elif method == "stationary":
         candidates, iters, status = _scan(nlp, values, pv)
     else:
         try:
             x, lam, iters, status = _ipopt(nlp, values, x0, lam0, pv)
-            x, lam, it2 = _newton(nlp, x, lam, pv)
+            x, lam, it2, res = _newton(nlp, x, lam, pv)
             iters += it2
-            candidates = [(x, lam)]
-            if method == "auto" and kkt_residual(nlp, x, lam, pv) > KKT_TOL:
+            candidates = [(x, lam, res)]
+            if method == "auto" and res > KKT_TOL:
                 candidates, iters, status = _scan(nlp, values, pv)
         except (NoEquilibrium, SolveError):
             if method == "minimize" or not nlp.free_index:
                 raise
             candidates, iters, status = _scan(nlp, values, pv)
-    sols = [_certify(scene, values, nlp, x, lam, pv, status, method, iters, t0) for x, lam in candidates]
+    sols = [_certify(scene, values, nlp, x, lam, res, pv, status, method, iters, t0) for x, lam, res in candidates]
     if estimate_error:
         for sol in sols:
             sol.error_estimate = _error_estimate(scene, values, nlp, sol)
@@ -128,9 +128,9 @@ def _start(nlp: NLP, values: dict, start: Solution | None) -> tuple[np.ndarray, 
 def transfer(sol: Solution, nlp: NLP) -> np.ndarray:
     """Interpolate a solution onto another mesh of the same structure."""
     x = np.zeros(nlp.nx)
-    tau = nlp.mesh.node_tau()
+    T = transfer_matrix(sol.nlp.mesh, nlp.mesh)
     for name, sl in nlp.theta_slices.items():
-        x[sl] = interpolate(sol.nlp.mesh, sol.x[sol.nlp.theta_slices[name]], tau)
+        x[sl] = T @ sol.x[sol.nlp.theta_slices[name]]
     for name, i in nlp.free_index.items():
         x[i] = sol.x[sol.nlp.free_index[name]]
     return x
@@ -155,7 +155,7 @@ def _scan(nlp: NLP, values: dict, pv, points: int = 12):
     IPOPT minimizes over θ at fixed γ on a grid of the free boundary's range; the
     reduced gradient dΠ/dγ is minus the bound multiplier of γ. A sign change brackets an
     equilibrium; a few secant steps narrow it and Newton on the KKT system converges.
-    Returns all equilibria found ([(x, λ)], iterations, status).
+    Returns all equilibria found ([(x, λ, KKT residual)], iterations, status).
     """
     if len(nlp.free_index) != 1:
         raise SolveError("the reduced-energy scan needs exactly one free boundary; give a start")
@@ -197,10 +197,10 @@ def _scan(nlp: NLP, values: dict, pv, points: int = 12):
         out = cache[g_best]
         iters += sum(c[3] for c in cache.values())
         guess = (g_best, out[2], out[0], out[1])
-        x, lam, it = _newton(nlp, guess[2], guess[3], pv, maxiter=40)
+        x, lam, it, res = _newton(nlp, guess[2], guess[3], pv, maxiter=40)
         iters += it
-        if kkt_residual(nlp, x, lam, pv) <= KKT_TOL and lbx[i] < x[i] < ubx[i]:
-            candidates.append((x, lam))
+        if res <= KKT_TOL and lbx[i] < x[i] < ubx[i]:
+            candidates.append((x, lam, res))
     if not candidates:
         raise NoEquilibrium(
             f"no equilibrium with the free boundary {name} inside the rod: the reduced energy has no "
@@ -283,7 +283,7 @@ def _newton(nlp: NLP, x, lam, pv, tol: float = 1e-12, maxiter: int = 8):
         z, r, K, norm = accepted
         if floor:
             break
-    return z[:nx], z[nx:], it
+    return z[:nx], z[nx:], it, norm
 
 
 def _kkt_solve(K, rhs: np.ndarray) -> np.ndarray | None:
@@ -300,15 +300,14 @@ def kkt_residual(nlp: NLP, x, lam, pv) -> float:
     return float(np.max(np.abs(r))) if r.size else 0.0
 
 
-def _certify(scene, values, nlp, x, lam, pv, status, method, iters, t0) -> Solution:
-    res = kkt_residual(nlp, x, lam, pv)
+def _certify(scene, values, nlp, x, lam, res, pv, status, method, iters, t0) -> Solution:
     if not np.all(np.isfinite(x)) or not res <= KKT_TOL:
         raise SolveError(
             f"{method} solve of {scene.name} did not reach an equilibrium: KKT residual {res:.3g} > {KKT_TOL:g} "
             f"after {iters} iterations ({status}) for {_fmt_params(values)}"
         )
     _check_interior(nlp, values, x)
-    energy = float(nlp.fg(x, pv)[0])
+    energy = float(nlp.eval_fg(x, pv)[0][0])
     return Solution(
         scene=scene.name,
         params=dict(values),
@@ -343,10 +342,11 @@ def _error_estimate(scene, values, nlp: NLP, sol: Solution) -> float:
         return float("nan")
     cnlp = get_nlp(nlp.structure, coarse)
     pv = nlp.pvec(values)
-    xc, lc, _ = _newton(cnlp, transfer(sol, cnlp), sol.lam.copy(), pv, maxiter=20)
-    if kkt_residual(cnlp, xc, lc, pv) > 1e-7:
+    # Newton from the fine solution: one step usually suffices (the start is within the error)
+    xc, lc, _, res = _newton(cnlp, transfer(sol, cnlp), sol.lam.copy(), pv, maxiter=20)
+    if res > 1e-7:
         return float("inf")
-    csol = Solution(scene.name, dict(values), cnlp, xc, lc, 0.0, 0.0, "", "", 0, 0.0)
-    diffs = [abs(sol.free[n] - csol.free[n]) for n in sol.free]
-    diffs += [abs(sol.theta0 - csol.theta0), abs(sol.thetal - csol.thetal)]
+    ell = sol.length
+    diffs = [abs(sol.x[i] - xc[cnlp.free_index[n]]) / ell for n, i in nlp.free_index.items()]
+    diffs += list(np.abs(sol._ends - cnlp.eval_ends(xc, pv)[0]))
     return float(max(max(diffs) / factor, 1e-15))

@@ -197,7 +197,8 @@ def main() -> None:
 
 
 def table(rows, s) -> str:
-    lines = ["| method | N / tol | unknowns / nodes | error | estimate | cold [ms] | warm [ms] | warm, no estimate [ms] |",
+    lines = ["| method | N / tol | unknowns / nodes | error | estimate | cold [ms] | warm [ms] "
+             "| warm, no estimate [ms] |",
              "|---|---|---|---|---|---|---|---|"]
     for x in rows:
         if "failed" in x:

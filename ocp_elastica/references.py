@@ -7,16 +7,21 @@ checked against (tests, `ocp-elastica demo`). Dimensionless: ℓ = 1, EI = 1.
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
-from scipy.integrate import quad, solve_ivp
+from scipy.integrate import IntegrationWarning, quad, solve_ivp
 from scipy.optimize import brentq
 from scipy.special import ellipk, ellipkinc
 
 
 def _quad(fn, a, b) -> float:
-    val, _ = quad(fn, a, b, epsabs=1e-14, epsrel=1e-13, limit=400)
-    return float(val)
+    """quad with breakpoints accumulating geometrically toward both ends (near-singular integrands)."""
+    lo, hi = min(a, b), max(a, b)
+    span = hi - lo
+    pts = sorted({lo + span * f for f in (1e-6, 1e-4, 1e-2, 0.5, 1 - 1e-2, 1 - 1e-4, 1 - 1e-6)})
+    val, _ = quad(fn, lo, hi, epsabs=1e-14, epsrel=1e-12, limit=400, points=pts)
+    return float(val) if a <= b else -float(val)
 
 
 # -- section 4.5.3.1: pulling on the adhered rod, no end moment ------------------------------------
@@ -149,7 +154,12 @@ def peel_f1_range(f2: float, w: float, m0: float, front: str = "seed", length: f
         raise ValueError("the closed-form ends of the range are derived for the seed front")
     c = w - m0 * m0 / 2
     upper = -math.sqrt(c * c - f2 * f2) if c < -abs(f2) else -c
-    gam = lambda f1: peel_quadrature(f1, f2, w, m0)["gamma"] - length  # noqa: E731
+    def gam(f1: float) -> float:
+        with warnings.catch_warnings():
+            if f1 < -w + 1e-8:  # the bracket's near-singular end: only its sign matters
+                warnings.simplefilter("ignore", IntegrationWarning)
+            return peel_quadrature(f1, f2, w, m0)["gamma"] - length
+
     if gam(-w + 1e-12) <= 0:
         return float(-w), float(upper)
     lower = brentq(gam, -w + 1e-12, upper - 1e-6, xtol=1e-14, rtol=1e-14)

@@ -342,10 +342,19 @@ def _error_estimate(scene, values, nlp: NLP, sol: Solution) -> float:
         return float("nan")
     cnlp = get_nlp(nlp.structure, coarse)
     pv = nlp.pvec(values)
-    # Newton from the fine solution: one step usually suffices (the start is within the error)
-    xc, lc, _, res = _newton(cnlp, transfer(sol, cnlp), sol.lam.copy(), pv, maxiter=20)
-    if res > 1e-7:
-        return float("inf")
+    # Newton from the fine solution: when its residual r0 on the coarse mesh is small, one
+    # step leaves a residual O(r0²) far below the difference estimated; else iterate.
+    xc, lc = transfer(sol, cnlp), sol.lam.copy()
+    r0, K0 = cnlp.eval_kkt(xc, lc, pv)
+    if np.max(np.abs(r0)) < 1e-6:
+        dz = _kkt_solve(K0, -r0)
+        if dz is None:
+            return float("inf")
+        xc = xc + dz[: cnlp.nx]
+    else:
+        xc, lc, _, res = _newton(cnlp, xc, lc, pv, maxiter=20)
+        if res > 1e-7:
+            return float("inf")
     ell = sol.length
     diffs = [abs(sol.x[i] - xc[cnlp.free_index[n]]) / ell for n, i in nlp.free_index.items()]
     diffs += list(np.abs(sol._ends - cnlp.eval_ends(xc, pv)[0]))

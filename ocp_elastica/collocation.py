@@ -13,7 +13,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from functools import cache, lru_cache
 
-import casadi as ca
 import numpy as np
 
 MAX_DEGREE = 12
@@ -34,12 +33,24 @@ class RadauScheme:
         return self.nodes[1:]
 
 
+def radau_points(degree: int) -> np.ndarray:
+    """Right Radau points on [0, 1]: the roots of P_d − P_{d−1} on [−1, 1], mapped; the last is 1."""
+    L = np.polynomial.legendre.Legendre
+    poly = L.basis(degree) - L.basis(degree - 1)
+    x = np.sort(poly.roots().real)
+    dpoly = poly.deriv()
+    for _ in range(3):  # polish the roots by Newton
+        x = x - poly(x) / dpoly(x)
+    x[-1] = 1.0
+    return (x + 1.0) / 2.0
+
+
 @cache
 def radau(degree: int) -> RadauScheme:
     """The right Radau scheme of the given degree (1 ≤ degree ≤ MAX_DEGREE)."""
     if not 1 <= degree <= MAX_DEGREE:
         raise ValueError(f"degree must be an integer in [1, {MAX_DEGREE}], got {degree}")
-    c = np.array(ca.collocation_points(degree, "radau"), dtype=float)
+    c = radau_points(degree)
     t = np.concatenate([[0.0], c])
     n = t.size
     bary = np.array([1.0 / np.prod([t[j] - t[k] for k in range(n) if k != j]) for j in range(n)])

@@ -328,14 +328,16 @@ def _error_estimate(scene, values, nlp: NLP, sol: Solution) -> float:
 
     A companion stationary solve on the coarsened mesh (every other breakpoint; one
     degree lower on a single interval) gives the difference Δ of the reported
-    quantities; with the nodal order p = 2d − 1 of Radau collocation the estimate is
-    Δ / (2^p − 1) (Richardson), floored at the round-off level of the solve.
+    quantities. With the nodal order p = 2d − 1 of Radau collocation (observed, see
+    tests/test_convergence.py), Richardson's Δ/(2^p − 1) would be the fine error in the
+    asymptotic range; the estimate is Δ/2^(p−2), about 4× that, so that it stays an upper
+    bound before the asymptotic range too. Floored at the round-off level ε·n of the solve.
     """
     mesh = nlp.mesh
     if mesh.intervals > 1:
         coarse, ratio = mesh.coarsened(), (mesh.intervals / mesh.coarsened().intervals)
         p = 2 * mesh.degree - 1
-        factor = ratio**p - 1.0
+        factor = max(1.0, ratio ** (p - 2))
     elif mesh.degree > 1:
         coarse, factor = Mesh(mesh.breaks, mesh.degree - 1), 1.0
     else:
@@ -358,4 +360,5 @@ def _error_estimate(scene, values, nlp: NLP, sol: Solution) -> float:
     ell = sol.length
     diffs = [abs(sol.x[i] - xc[cnlp.free_index[n]]) / ell for n, i in nlp.free_index.items()]
     diffs += list(np.abs(sol._ends - cnlp.eval_ends(xc, pv)[0]))
-    return float(max(max(diffs) / factor, 1e-15))
+    scale = max(1.0, *(abs(v) for v in sol._ends), *(abs(v) for v in sol.free.values()))
+    return float(max(max(diffs) / factor, np.finfo(float).eps * nlp.nx * scale))

@@ -6,15 +6,17 @@ import pytest
 from ocp_elastica.collocation import Mesh, interpolate, lagrange_basis, radau
 
 
-@pytest.mark.parametrize("d", range(1, 9))
+@pytest.mark.parametrize("d", range(1, 13))
 def test_radau_quadrature_exact_to_degree_2d_minus_2(d):
     sch = radau(d)
     for k in range(2 * d - 1):
         assert abs(np.dot(sch.weights, sch.collocation**k) - 1.0 / (k + 1)) < 1e-14
     assert sch.collocation[-1] == pytest.approx(1.0, abs=1e-15)
-    # not exact one degree higher (Radau has degree of exactness exactly 2d - 2)
+    # not exact one degree higher (Radau has degree of exactness exactly 2d - 2; the error
+    # constant is below round-off beyond d = 8)
     k = 2 * d - 1
-    assert abs(np.dot(sch.weights, sch.collocation**k) - 1.0 / (k + 1)) > 1e-12
+    if d <= 8:
+        assert abs(np.dot(sch.weights, sch.collocation**k) - 1.0 / (k + 1)) > 1e-12
 
 
 @pytest.mark.parametrize("d", range(1, 9))
@@ -51,3 +53,12 @@ def test_mesh_validation_and_coarsening():
         Mesh.from_breaks([0.0, 0.6, 0.4, 1.0], 3)
     assert Mesh.uniform(5, 3).coarsened().breaks == (0.0, 0.4, 0.8, 1.0)
     assert Mesh.uniform(1, 3).coarsened().intervals == 1
+
+
+def test_radau_points_match_casadi_up_to_degree_9():
+    import casadi as ca
+
+    from ocp_elastica.collocation import radau_points
+
+    for d in range(1, 10):
+        assert np.max(np.abs(radau_points(d) - np.array(ca.collocation_points(d, "radau")))) < 1e-14

@@ -234,6 +234,7 @@ def plot(rows, s, path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
     for ax, key, title in ((axes[0], "t_cold", "cold solve (NLP built)"), (axes[1], "t_warm", "warm re-solve")):
@@ -248,6 +249,7 @@ def plot(rows, s, path: Path) -> None:
         ax.loglog(np.array(t) * 1e3, np.maximum(e, 1e-17), "ks--", label="scipy solve_bvp")
         ax.axvline(s["closed_form_s"] * 1e3, color="gray", ls=":", label="closed form (quad)")
         ax.axhline(s["target_error"], color="r", lw=0.8, ls=":")
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.set_xlabel("wall time [ms]")
         ax.set_title(title)
         ax.grid(True, which="both", alpha=0.3)

@@ -1,6 +1,7 @@
 """The `ocp-elastica` command.
 
     ocp-elastica solve SCENE [--set NAME=VALUE ...] [--intervals N] [--degree D] [--json]
+    ocp-elastica critical SCENE --param NAME [--set NAME=VALUE ...] [--index K] [--json]
     ocp-elastica range SCENE --param NAME [--set NAME=VALUE ...] [--json]
     ocp-elastica demo [--json]
     ocp-elastica list
@@ -78,6 +79,11 @@ def _summary(d: dict[str, Any]) -> str:
     lines.append(f"  KKT residual = {d['kkt_residual']:.2e}, error estimate = {est:.2e}" if est is not None else
                  f"  KKT residual = {d['kkt_residual']:.2e}, error estimate unavailable")
     lines.append(f"  mesh: {d['mesh']['intervals']} intervals of degree {d['mesh']['degree']}")
+    st = d.get("stability")
+    if st:
+        stiff = ", ".join(f"d2Pi/d{k}^2 = {v:.10g}" for k, v in st["interface_stiffness"].items())
+        lines.append(f"  stability: {st['verdict']} (negative eigenvalues {st['negative_eigenvalues']}, "
+                     f"lambda_min = {st['lambda_min']:.10g}{', ' + stiff if stiff else ''})")
     return "\n".join(lines)
 
 
@@ -85,12 +91,28 @@ def cmd_solve(args) -> int:
     sc = scene_mod.load(args.scene)
     params = _parse_set(args.set or [], sc)
     sol = solve(sc, params, intervals=args.intervals, degree=args.degree, method=args.method)
-    d = _clean(sol.to_dict())
+    d = _clean(sol.to_dict(stability=not args.no_stability))
     if args.plot:
         from .plot import plot_solution
 
         plot_solution(sol, args.plot)
     print(json.dumps(d) if args.json else _summary(d))
+    return 0
+
+
+def cmd_critical(args) -> int:
+    from .critical import critical
+
+    sc = scene_mod.load(args.scene)
+    params = _parse_set(args.set or [], sc)
+    c = critical(sc, args.param, params, intervals=args.intervals, degree=args.degree, method=args.method,
+                 index=args.index)
+    d = _clean(c.to_dict())
+    if args.json:
+        print(json.dumps(d))
+    else:
+        print(f"critical {args.param} = {c.value:.15g} (error estimate {c.error_estimate:.1e}, "
+              f"{c.iterations} solves); lambda_min there = {d['lambda_min']:.2e}")
     return 0
 
 
@@ -145,7 +167,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--method", choices=["auto", "minimize", "stationary"], default="auto")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object")
     p.add_argument("--plot", metavar="FILE.png", help="render the shape and θ(s) to a PNG")
+    p.add_argument("--no-stability", action="store_true", help="skip the stability analysis")
     p.set_defaults(fn=cmd_solve)
+    p = sub.add_parser("critical", help="the critical value of a parameter (λ_min crosses zero on this branch)")
+    p.add_argument("scene")
+    p.add_argument("--param", required=True, help="the numeric parameter to vary")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE", help="the starting parameters (repeatable)")
+    p.add_argument("--index", type=int, default=1, help="which eigenvalue: 1 (lowest, default), 2, 3")
+    p.add_argument("--intervals", type=int, default=10)
+    p.add_argument("--degree", type=int, default=6)
+    p.add_argument("--method", choices=["auto", "minimize", "stationary"], default="auto")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(fn=cmd_critical)
     p = sub.add_parser("range", help="the admissible range of a parameter along the equilibrium branch")
     p.add_argument("scene")
     p.add_argument("--param", required=True, help="the numeric parameter to vary")

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from functools import cache, lru_cache
 
 import numpy as np
+import scipy.sparse
 
 MAX_DEGREE = 12
 
@@ -176,10 +177,17 @@ def lagrange_basis(sch: RadauScheme, x: np.ndarray, derivative: int = 0) -> np.n
 
 
 @lru_cache(maxsize=64)
-def transfer_matrix(source: Mesh, target: Mesh) -> np.ndarray:
-    """T with T @ v = the source mesh's collocation polynomial of nodal values v at the target nodes."""
-    n = source.n_nodes
-    return np.column_stack([interpolate(source, np.eye(n)[:, j], target.node_tau()) for j in range(n)])
+def transfer_matrix(source: Mesh, target: Mesh) -> scipy.sparse.csr_matrix:
+    """Sparse T with T @ v = the source mesh's collocation polynomial of nodal values v at the target nodes."""
+    sch, d = source.scheme, source.degree
+    b = np.asarray(source.breaks)
+    tau = target.node_tau()
+    k = np.clip(np.searchsorted(b, tau, side="right") - 1, 0, source.intervals - 1)
+    x = (tau - b[k]) / (b[k + 1] - b[k])
+    vals = lagrange_basis(sch, x)
+    cols = k[:, None] * d + np.arange(d + 1)[None, :]
+    rows = np.repeat(np.arange(tau.size), d + 1)
+    return scipy.sparse.csr_matrix((vals.ravel(), (rows, cols.ravel())), shape=(tau.size, source.n_nodes))
 
 
 @lru_cache(maxsize=256)

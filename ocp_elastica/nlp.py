@@ -94,6 +94,7 @@ def _configure(scene: Scene, values: dict) -> Structure:
             lower=p.lower,
             upper=p.upper,
             angle=pick(p.angle, values),
+            guess=pick(p.guess, values),
         )
         for p in scene.phases
     )
@@ -159,6 +160,7 @@ class NLP:
             if name not in env:
                 env[name] = spec.default if spec.choices is not None else None
         self._env_base = env
+        self._guess_env = env
         length_expr, EI_expr, k0_expr, q_expr, grav = st.rod
         ell = expr.evaluate(length_expr, env)
         env["length"] = ell if "length" not in env else env["length"]
@@ -219,7 +221,7 @@ class NLP:
         colloc_diff = scipy.sparse.lil_matrix((n_int * d, mesh.n_nodes))
         for k in range(n_int):
             colloc_diff[k * d : (k + 1) * d, k * d : k * d + d + 1] = sch.diff[1:, :] / h[k]
-        colloc_diff = colloc_diff.toarray()
+        colloc_diff = ca.DM(colloc_diff.tocsc())
         J = 0.0
         for i, ph in enumerate(st.phases):
             L, s0 = lengths[i], starts[i]
@@ -227,7 +229,7 @@ class NLP:
             if ph.kind == "free":
                 th = theta[ph.name]
                 tc = th[1:]  # θ at the collocation points, interval by interval
-                dth = ca.mtimes(ca.DM(colloc_diff), th) / L  # θ'(s) there
+                dth = ca.mtimes(colloc_diff, th) / L  # θ'(s) there
                 s = s0 + L * ca.DM(tau_c)
                 e_env = dict(env, s=s)
                 EI = expr.evaluate(EI_expr, e_env)
@@ -269,6 +271,22 @@ class NLP:
                     raise SceneError(f"scene {st.scene.name}: clamp at {t.at} lies on a fixed phase")
                 g.append(th_end - expr.evaluate(t.value, env))
                 self.g_names.append(t.name or f"clamp:{t.at}")
+        # -- span constraints: ∫ t(θ)·e_c ds over the rod = value (e.g. Y(ℓ) − Y(0) = 0) ---------
+        for t in st.terms:
+            if t.kind != "span":
+                continue
+            comp = {"X": 0, "Y": 1}[t.at]
+            total = 0.0
+            for i, ph in enumerate(st.phases):
+                L = lengths[i]
+                if ph.kind == "free":
+                    tc = theta[ph.name][1:]
+                    total = total + L * ca.dot(ca.DM(quad_w), ca.cos(tc) if comp == 0 else ca.sin(tc))
+                else:
+                    ang = expr.evaluate(ph.angle, env)
+                    total = total + L * (ca.cos(ang) if comp == 0 else ca.sin(ang))
+            g.append(total - expr.evaluate(t.value, env))
+            self.g_names.append(t.name or f"span:{t.at}")
         # -- links: continuity of θ between phases -------------------------------------------
         for a, b in zip(st.phases[:-1], st.phases[1:]):
             left = theta[a.name][-1] if a.kind == "free" else expr.evaluate(a.angle, env)
@@ -337,6 +355,20 @@ class NLP:
         return ca.Function("kkt", [self.x, lam, self.p], [r, K])
 
     @cached_property
+    def geometry_jac(self) -> Buffered:
+        """(x, p) ↦ (d starts/dx, d lengths/dx), dense, row-major per phase."""
+        starts, lengths, _ = self.geometry(self.x, self.p)
+        return Buffered(ca.Function("geometry_jac", [self.x, self.p],
+                                    [ca.densify(ca.jacobian(starts, self.x)), ca.densify(ca.jacobian(lengths, self.x))]))
+
+    def kkt_matrix(self, x: np.ndarray, lam: np.ndarray, pv: np.ndarray) -> scipy.sparse.csc_matrix:
+        """The KKT matrix [[H, Aᵀ], [A, 0]] as a sparse CSC matrix, whatever its size."""
+        _, knz = self._kkt_eval(x, lam, pv)
+        sp = self._kkt_eval.sparsity[1]
+        n = self.nx + self.ng
+        return scipy.sparse.csc_matrix((knz, sp[2], sp[3]), shape=(n, n))
+
+    @cached_property
     def kkt_p(self) -> Buffered:
         """(x, λ, p) ↦ ∂r/∂p (dense, column j for the j-th numeric parameter)."""
         lam = ca.SX.sym("lam", self.ng)
@@ -371,11 +403,18 @@ class NLP:
 
     def default_start(self, values: dict) -> np.ndarray:
         """θ ≡ clamp angle or 0 on free phases (fixed angles at links), free lengths at init·ℓ."""
-        ell = float(self.eval_geometry(np.zeros(self.nx), self.pvec(values))[2][0])
+        pv = self.pvec(values)
+        ell = float(self.eval_geometry(np.zeros(self.nx), pv)[2][0])
         x0 = np.zeros(self.nx)
         for ph in self.structure.phases:
             if ph.free is not None:
                 x0[self.free_index[ph.free]] = ph.init * ell
+        starts, lengths, _ = self.eval_geometry(x0, pv)
+        env = {k: v for k, v in values.items()}
+        for i, ph in enumerate(self.structure.phases):
+            if ph.kind == "free" and ph.guess is not None:
+                s = starts[i] + lengths[i] * self.mesh.node_tau()
+                x0[self.theta_slices[ph.name]] = [float(expr.evaluate(ph.guess, dict(env, s=float(si)))) for si in s]
         return x0
 
 

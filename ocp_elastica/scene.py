@@ -101,6 +101,7 @@ class Phase:
     lower: float = 1e-6
     upper: float = 1.0
     angle: str | float | None = None
+    guess: Any = None  # initial guess θ(s) for a free phase: an expression in s and the parameters
 
 
 @dataclass(frozen=True)
@@ -287,7 +288,7 @@ def from_dict(data: dict, source: str | None = None) -> Scene:
     return scene
 
 
-KINDS = {"force", "moment", "clamp", "adhesion"}
+KINDS = {"force", "moment", "clamp", "adhesion", "span"}
 
 
 def validate(scene: Scene) -> None:

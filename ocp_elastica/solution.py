@@ -190,8 +190,23 @@ class Solution:
             out[k] = 0.5 * EI * (dth[k] - k0) ** 2 + lever @ [np.cos(th[k]), np.sin(th[k])] - m * dth[k]
         return out
 
+    # -- stability -------------------------------------------------------------------------------
+    def stability(self):
+        """The stability verdict (reduced Hessian): see ocp_elastica.stability.analyse."""
+        if "_stability" not in self.__dict__:
+            from .stability import analyse
+
+            self.__dict__["_stability"] = analyse(self)
+        return self.__dict__["_stability"]
+
+    def criteria(self) -> dict[str, Any]:
+        """Jacobi/Riccati cross-checks and the seed's criteria, where they apply (else {})."""
+        from .stability import criteria
+
+        return criteria(self)
+
     # -- report --------------------------------------------------------------------------------
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self, stability: bool = False) -> dict[str, Any]:
         d: dict[str, Any] = {
             "scene": self.scene,
             "params": {k: v for k, v in self.params.items() if v is not None},
@@ -210,5 +225,8 @@ class Solution:
         }
         if self.end_moment is not None:
             d["end_moment"] = self.end_moment
+        if stability:
+            d["stability"] = self.stability().to_dict()
+            d["criteria"] = self.criteria()
         d.update(self.extras)
         return d

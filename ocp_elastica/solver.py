@@ -83,6 +83,9 @@ def solve(
     if method == "stationary" and start is not None:
         x, lam, iters, res = _newton(nlp, x0, lam0, pv, maxiter=60)
         candidates, status = [(x, lam, res)], "converged"
+    elif method == "stationary" and not nlp.free_index:  # Newton from the scene's guess
+        x, lam, iters, res = _newton(nlp, x0, lam0, pv, maxiter=60)
+        candidates, status = [(x, lam, res)], "converged"
     elif method == "stationary":
         candidates, iters, status = _scan(nlp, values, pv)
     else:
@@ -348,7 +351,9 @@ def _error_estimate(scene, values, nlp: NLP, sol: Solution) -> float:
     # step leaves a residual O(r0²) far below the difference estimated; else iterate.
     xc, lc = transfer(sol, cnlp), sol.lam.copy()
     r0, K0 = cnlp.eval_kkt(xc, lc, pv)
-    if np.max(np.abs(r0)) < 1e-6:
+    if np.max(np.abs(r0)) <= 10 * sol.kkt_residual + 1e-13:
+        pass  # an equilibrium of the coarse mesh to round-off (e.g. a straight state): nothing to correct
+    elif np.max(np.abs(r0)) < 1e-6:
         dz = _kkt_solve(K0, -r0)
         if dz is None:
             return float("inf")

@@ -90,7 +90,9 @@ def critical(
         except (SolveError, NoEquilibrium):
             h /= 2
             if h < 1e-12 * max(1.0, abs(p0)):
-                raise SolveError(f"the branch could not be followed in {param} beyond {cur.params[param]:.10g}")
+                raise SolveError(
+                    f"the branch could not be followed in {param} beyond {cur.params[param]:.10g}"
+                ) from None
             continue
         lam_new = lam_of(nxt)
         if (lam_new > 0) != (lam_cur > 0):

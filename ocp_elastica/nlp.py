@@ -358,8 +358,8 @@ class NLP:
     def geometry_jac(self) -> Buffered:
         """(x, p) ↦ (d starts/dx, d lengths/dx), dense, row-major per phase."""
         starts, lengths, _ = self.geometry(self.x, self.p)
-        return Buffered(ca.Function("geometry_jac", [self.x, self.p],
-                                    [ca.densify(ca.jacobian(starts, self.x)), ca.densify(ca.jacobian(lengths, self.x))]))
+        jac = [ca.densify(ca.jacobian(starts, self.x)), ca.densify(ca.jacobian(lengths, self.x))]
+        return Buffered(ca.Function("geometry_jac", [self.x, self.p], jac))
 
     def kkt_matrix(self, x: np.ndarray, lam: np.ndarray, pv: np.ndarray) -> scipy.sparse.csc_matrix:
         """The KKT matrix [[H, Aᵀ], [A, 0]] as a sparse CSC matrix, whatever its size."""

@@ -131,6 +131,6 @@ def critical(
         else:
             factor = 1.0
         est = max(abs(value - cvalue) / factor, 1e-15 * max(1.0, abs(value)))
-    except ValueError:
-        est = float("inf")
+    except (ValueError, SolveError, NoEquilibrium):
+        est = float("inf")  # the coarse companion could not be followed: no estimate
     return Critical(param, float(value), float(est), best, evals[0], index)

@@ -212,10 +212,12 @@ def _scan(nlp: NLP, values: dict, pv, points: int = 12):
     return candidates, iters, f"stationary (reduced-energy scan, {len(candidates)} found)"
 
 
-def fixed_boundary_solve(nlp: NLP, values: dict, pv, fixed: dict[str, float], x0):
+def fixed_boundary_solve(nlp: NLP, values: dict, pv, fixed: dict[str, float], x0, polish: bool = False):
     """Minimize Π over θ with the free boundaries held at `fixed`.
 
     Returns (x, λ, dΠ_red/dγ for the first fixed boundary, iterations), or None on failure.
+    polish: Newton steps on the KKT system with the boundaries held, so that the reduced
+    gradient (∂L/∂γ there) is accurate to round-off (for finite differences of Π(γ)).
     """
     lbx, ubx = nlp.bounds(values)
     x0 = np.array(x0, dtype=float)
@@ -227,12 +229,19 @@ def fixed_boundary_solve(nlp: NLP, values: dict, pv, fixed: dict[str, float], x0
     if stats["return_status"] not in _IPOPT_OK:
         return None
     j = nlp.free_index[next(iter(fixed))]
-    return (
-        np.array(res["x"]).ravel(),
-        np.array(res["lam_g"]).ravel(),
-        -float(res["lam_x"][j]),
-        int(stats["iter_count"]),
-    )
+    x, lam = np.array(res["x"]).ravel(), np.array(res["lam_g"]).ravel()
+    grad = -float(res["lam_x"][j])
+    if polish:
+        held = [nlp.free_index[n] for n in fixed]
+        keep = np.setdiff1d(np.arange(nlp.nx + nlp.ng), held)
+        z = np.concatenate([x, lam])
+        for _ in range(4):
+            r, K = nlp.eval_kkt(z[: nlp.nx], z[nlp.nx :], pv)
+            K = K if isinstance(K, np.ndarray) else K.toarray()
+            z[keep] -= np.linalg.solve(K[np.ix_(keep, keep)], r[keep])
+        r, _ = nlp.eval_kkt(z[: nlp.nx], z[nlp.nx :], pv)
+        x, lam, grad = z[: nlp.nx], z[nlp.nx :], float(r[j])
+    return x, lam, grad, int(stats["iter_count"])
 
 
 def _check_interior(nlp: NLP, values: dict, x: np.ndarray) -> None:

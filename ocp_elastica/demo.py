@@ -9,6 +9,7 @@ from typing import Any
 
 from . import references
 from .continuation import admissible_range
+from .critical import critical
 from .scene import catalogue, load
 from .solution import Solution
 from .solver import solve
@@ -37,13 +38,18 @@ def run_cases() -> list[dict[str, Any]]:
     rows = []
     for name, case in seed_cases():
         t0 = time.perf_counter()
+        verdict = ""
         if case.get("kind", "solve") == "range":
             lo, hi = admissible_range(name, case["param"], case.get("params", {}))
             values, estimate = {"lower": lo.value, "upper": hi.value}, float("nan")
+        elif case.get("kind") == "critical":
+            c = critical(name, case["param"], case.get("params", {}), index=case.get("index", 1))
+            values, estimate = {"critical": c.value}, c.error_estimate
         else:
             sol = solve(name, case.get("params", {}), **case.get("mesh", {}))
             values = {key: quantity(sol, key) for key in case["compare"]}
             estimate = sol.error_estimate
+            verdict = sol.stability().verdict
         elapsed = time.perf_counter() - t0
         ref_fn = references.REFERENCES[case["reference"]]
         ref = ref_fn(**case["args"])
@@ -60,6 +66,7 @@ def run_cases() -> list[dict[str, Any]]:
                     "rel_error": abs(val - rv) / max(abs(rv), 1e-300),
                     "error_estimate": estimate,
                     "time_s": elapsed,
+                    "stability": verdict,
                 }
             )
     return rows
@@ -70,16 +77,17 @@ def run_demo(as_json: bool = False) -> int:
     if as_json:
         print(json.dumps({"rows": rows}))
     else:
+        w = max(len(r["scene"]) for r in rows)
         head = (
-            f"{'scene':6s} {'case':34s} {'quantity':10s} {'toolkit':>20s} {'reference':>20s} "
-            f"{'rel.err':>8s} {'time':>8s}"
+            f"{'scene':{w}s} {'case':34s} {'quantity':15s} {'toolkit':>20s} {'reference':>20s} "
+            f"{'rel.err':>8s} {'time':>8s}  stability"
         )
         print(head)
         print("-" * len(head))
         for r in rows:
             print(
-                f"{r['scene']:6s} {r['case'][:34]:34s} {r['quantity']:10s} {r['toolkit']:20.14g} "
-                f"{r['reference']:20.14g} {r['rel_error']:8.1e} {r['time_s'] * 1e3:6.1f}ms"
+                f"{r['scene']:{w}s} {r['case'][:34]:34s} {r['quantity']:15s} {r['toolkit']:20.14g} "
+                f"{r['reference']:20.14g} {r['rel_error']:8.1e} {r['time_s'] * 1e3:6.1f}ms  {r['stability']}"
             )
         worst = max(r["rel_error"] for r in rows)
         print(f"\n{len(rows)} comparisons, worst relative error {worst:.1e}; references: "

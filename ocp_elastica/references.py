@@ -173,6 +173,37 @@ def kendall_angle(force: float, w: float) -> float:
     return math.acos(1 - w / force)
 
 
+# -- buckling (sections 4.4, 4.9.1, 4.9.2) ------------------------------------------------------------
+def adhered_compression_critical(gamma: float) -> dict[str, float]:
+    """F_crit = π² EI / (4 γ²) (4.188), ℓ = EI = 1."""
+    return {"critical": math.pi**2 / (4 * gamma**2)}
+
+
+def euler_critical(ends: str, n: int = 1) -> dict[str, float]:
+    """The n-th critical load: (nπ)² pinned-pinned, ((2n − 1)π/2)² clamped-free (Exercise 4.3)."""
+    return {"critical": (n * math.pi) ** 2 if ends == "pinned-pinned" else ((2 * n - 1) * math.pi / 2) ** 2}
+
+
+def heavy_column_critical(weight: float) -> dict[str, float]:
+    """β_crit of the heavy column clamped at its base (4.9.2), from Airy functions.
+
+    Straight strut: u'' + (β + q ξ) u = 0, u'(0) = 0 (free top), u(ℓ) = 0 (clamped base);
+    with t = (β + q ξ) q^(−2/3), u = c1 Ai(−t) + c2 Bi(−t): Ai'(−t0) Bi(−t1) − Bi'(−t0) Ai(−t1) = 0.
+    """
+    from scipy.special import airy
+
+    q = weight
+
+    def det(b: float) -> float:
+        t0, t1 = b * q ** (-2 / 3), (b + q) * q ** (-2 / 3)
+        _, aip0, _, bip0 = airy(-t0)
+        ai1, _, bi1, _ = airy(-t1)
+        return aip0 * bi1 - bip0 * ai1
+
+    lo = max(1e-9, math.pi**2 / 4 - q)  # the weightless value bounds it from above
+    return {"critical": float(brentq(det, lo, math.pi**2 / 4, xtol=1e-15))}
+
+
 def peel_f1_range_ends(f2: float, w: float, m0: float) -> dict[str, float]:
     lower, upper = peel_f1_range(f2, w, m0)
     return {"lower": lower, "upper": upper}
@@ -183,4 +214,7 @@ REFERENCES = {
     "peel_clamped": peel_clamped,
     "peel_quadrature": peel_quadrature,
     "peel_f1_range": peel_f1_range_ends,
+    "adhered_compression_critical": adhered_compression_critical,
+    "euler_critical": euler_critical,
+    "heavy_column_critical": heavy_column_critical,
 }

@@ -32,7 +32,7 @@ from .solution import Solution
 
 _GX, _GW = np.polynomial.legendre.leggauss(12)
 _GX, _GW = (_GX + 1) / 2, _GW / 2
-DENSE_MAX = 600
+DENSE_MAX = 120
 
 
 @dataclass

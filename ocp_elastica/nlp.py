@@ -41,9 +41,11 @@ class Structure:
     terms: tuple[Term, ...]
     numeric: tuple[str, ...]  # numeric parameter names that are set, in NLP order
     rod: tuple
+    structural: tuple = ()  # (name, value) of the choice parameters and of the unset ones
 
     def key(self) -> tuple:
-        return (self.scene.name, self.scene.source, self.phases, self.anchor, self.terms, self.numeric, self.rod)
+        return (self.scene.name, self.scene.source, self.phases, self.anchor, self.terms, self.numeric, self.rod,
+                self.structural)
 
 
 def configure(scene: Scene, values: dict) -> Structure:
@@ -126,7 +128,8 @@ def _configure(scene: Scene, values: dict) -> Structure:
     rod_t = (rod.length, rod.EI, rod.kappa0, pick(rod.weight, values), tuple(rod.gravity))
     if rod_t[3] is not None and expr.is_zero(_num(rod_t[3], values)):
         rod_t = rod_t[:3] + (None,) + rod_t[4:]
-    return Structure(scene, phases, a, tuple(terms), numeric, rod_t)
+    structural = tuple((k, v) for k, v in values.items() if v is None or isinstance(v, str))
+    return Structure(scene, phases, a, tuple(terms), numeric, rod_t, structural)
 
 
 def _freeze(v):
@@ -155,12 +158,7 @@ class NLP:
         h = mesh.widths
         self.p = ca.SX.sym("p", len(st.numeric))
         env = {name: self.p[i] for i, name in enumerate(st.numeric)}
-        # structural (choice / unset) values are visible to expressions too
-        for name, spec in st.scene.parameters.items():
-            if name not in env:
-                env[name] = spec.default if spec.choices is not None else None
-        self._env_base = env
-        self._guess_env = env
+        env.update(st.structural)  # choice values and unset parameters are visible to expressions too
         length_expr, EI_expr, k0_expr, q_expr, grav = st.rod
         ell = expr.evaluate(length_expr, env)
         env["length"] = ell if "length" not in env else env["length"]
@@ -193,7 +191,6 @@ class NLP:
         starts = [0.0]
         for L in lengths[:-1]:
             starts.append(starts[-1] + L)
-        self.lengths, self.starts = lengths, starts
         s_anchor = starts[st.anchor] if st.anchor < len(starts) else ell
 
         # -- lever of the dead loads -------------------------------------------------------

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from . import expr
 from .collocation import interpolate
 from .nlp import NLP
 
@@ -112,8 +113,6 @@ class Solution:
                 tau = np.clip((s[mask] - s0) / L, 0.0, 1.0)
                 out[mask] = interpolate(self.nlp.mesh, vals, tau, derivative) / L**derivative
             else:
-                from . import expr
-
                 env = dict(zip(self.nlp.structure.numeric, pv))
                 env.update({k: v for k, v in self.params.items() if isinstance(v, str) or v is None})
                 out[mask] = float(expr.evaluate(ph.angle, env)) if derivative == 0 else 0.0

@@ -316,4 +316,36 @@ def criteria(sol: Solution) -> dict[str, Any]:
     out = {"riccati_bounded": jr["riccati_bounded"], "conjugate_point": jr["conjugate_point"]}
     if len(phases) == 1 and "clamp:end" in sol.multipliers and "clamp:start" not in sol.multipliers:
         out["B1"] = jr["conjugate_point"] is None
+    if len(phases) > 1 and phases[1].kind == "fixed":
+        # S1 (section 4.8.5): with θ'(γ±) = 0 the boundary term vanishes; a bounded Riccati
+        # solution on the free segment is then sufficient for stability
+        g = jr["segment_end"]
+        if abs(sol.dtheta(g, "-")[0]) < 1e-9 and abs(sol.dtheta(g, "+")[0]) < 1e-9:
+            out["S1"] = jr["riccati_bounded"]
+    return out
+
+
+def mode_shape(sol: Solution, mode: dict[str, Any], s) -> np.ndarray:
+    """δθ(ξ) of a mode at arc lengths s: δθ̂(τ) − θ̂_τ (δs0 + τ δL)/L on free phases, 0 on fixed ones."""
+    nlp = sol.nlp
+    v = mode["vector"]
+    s = np.atleast_1d(np.asarray(s, dtype=float))
+    pv = nlp.pvec(sol.params)
+    starts, lengths, _ = nlp.eval_geometry(sol.x, pv)
+    dstarts, dlengths = nlp.geometry_jac(sol.x, pv)
+    nph = len(nlp.structure.phases)
+    dstarts = dstarts.reshape(nph, nlp.nx, order="F") @ v
+    dlengths = dlengths.reshape(nph, nlp.nx, order="F") @ v
+    out = np.zeros_like(s)
+    from .collocation import interpolate
+
+    for i, ph in enumerate(nlp.structure.phases):
+        if ph.kind != "free":
+            continue
+        L = lengths[i]
+        mask = (s >= starts[i]) & (s <= starts[i] + L)
+        tau = (s[mask] - starts[i]) / L
+        sl = nlp.theta_slices[ph.name]
+        th_tau = interpolate(nlp.mesh, sol.x[sl], tau, 1)
+        out[mask] = interpolate(nlp.mesh, v[sl], tau) - th_tau * (dstarts[i] + tau * dlengths[i]) / L
     return out

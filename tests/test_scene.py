@@ -181,3 +181,17 @@ def test_unknown_expression_name_in_scene_is_an_error(tmp_path):
     sc = oe.load(_write(tmp_path, GENERAL.replace('weight = "q"', 'weight = "qq"')))
     with pytest.raises(oe.SceneError, match="unknown name"):
         oe.solve(sc)
+
+
+def test_expressions_may_depend_on_choices(tmp_path):
+    """A load written with a choice parameter: each choice gets its own NLP, with its own value."""
+    text = (oe.load("peel").source and open(oe.load("peel").source).read())
+    text = text.replace('front = { default = "seed"', 'flip = { default = "no", choices = ["no", "yes"] }\n'
+                        'front = { default = "seed"')
+    text = text.replace('value = ["f1", "f2"]', "value = [\"f1\", \"(-f2 if flip == 'yes' else f2)\"]")
+    sc = oe.load(_write(tmp_path, text))
+    a = oe.solve(sc, {"f1": -3.0, "f2": 1.0, "w": 6.0, "m0": -3.0, "flip": "yes"})
+    b = oe.solve("peel", {"f1": -3.0, "f2": -1.0, "w": 6.0, "m0": -3.0})
+    assert rel(a.free["gamma"], b.free["gamma"]) < 1e-12
+    c = oe.solve(sc, {"f1": -3.0, "f2": -1.0, "w": 6.0, "m0": -3.0, "flip": "no"})
+    assert c.nlp is not a.nlp and rel(c.free["gamma"], b.free["gamma"]) < 1e-12

@@ -103,6 +103,17 @@ def test_adhered_compression_lambda_min_closed_form(F, gamma):
     assert stab.negative_eigenvalues == int(F > k2)
 
 
+def test_mode_shape_of_the_adhered_rod_is_the_cosine():
+    """λ1 mode of the straight adhered rod: δθ ∝ cos(πξ/(2γ)) on [0, γ], 0 on the held part; ∫δθ² = 1."""
+    sol = oe.solve("adhered_compression", {"F": 1.0, "gamma": 0.8}, intervals=12, degree=6)
+    mode = sol.stability().modes[0]
+    s = np.linspace(0, 0.8, 41)
+    shape = st.mode_shape(sol, mode, s)
+    exact = np.cos(np.pi * s / 1.6) * math.sqrt(2 / 0.8)
+    assert np.max(np.abs(np.abs(shape) - exact)) < 1e-8
+    assert sol.criteria()["S1"] is True
+
+
 def test_adhered_compression_critical_load_and_conjugate_point():
     c = critical("adhered_compression", "F", {"F": 1.0, "gamma": 0.8})
     assert rel(c.value, math.pi**2 / (4 * 0.8**2)) < 1e-7  # (4.188)

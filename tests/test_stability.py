@@ -4,12 +4,14 @@ the Jacobi equation), mesh convergence, and the seed's peeling-stability example
 
 import math
 
+import numpy as np
 import pytest
 from conftest import F1_493, rel
 from scipy.optimize import brentq
 from scipy.special import airy, ellipk
 
 import ocp_elastica as oe
+from ocp_elastica import stability as st
 from ocp_elastica.critical import critical
 from ocp_elastica.solver import fixed_boundary_solve
 

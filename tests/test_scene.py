@@ -195,3 +195,25 @@ def test_expressions_may_depend_on_choices(tmp_path):
     assert rel(a.free["gamma"], b.free["gamma"]) < 1e-12
     c = oe.solve(sc, {"f1": -3.0, "f2": -1.0, "w": 6.0, "m0": -3.0, "flip": "no"})
     assert c.nlp is not a.nlp and rel(c.free["gamma"], b.free["gamma"]) < 1e-12
+
+
+def test_python_api_builds_the_same_objects_directly():
+    """A Scene built from dataclasses, without a file, solves like the catalogue's peel."""
+    from ocp_elastica.rod import Rod
+    from ocp_elastica.scene import ParamSpec, Phase, Scene, Term, validate
+
+    sc = Scene(
+        name="peel-api",
+        title="peel built in Python",
+        parameters={"f1": ParamSpec("f1", -3.0), "f2": ParamSpec("f2", -1.0), "w": ParamSpec("w", 6.0),
+                    "m0": ParamSpec("m0", -3.0)},
+        rod=Rod(),
+        phases=(Phase("free", "free", free="gamma"), Phase("adhered", "fixed", length="remainder", angle=0.0)),
+        anchor="free.end",
+        terms=(Term("force", at="start", value=("f1", "f2")), Term("moment", at="start", value="m0"),
+               Term("adhesion", phase="adhered", value="w")),
+    )
+    validate(sc)
+    a = oe.solve(sc)
+    b = oe.solve("peel", {"f1": -3.0, "f2": -1.0, "w": 6.0, "m0": -3.0})
+    assert rel(a.free["gamma"], b.free["gamma"]) < 1e-13 and rel(a.energy, b.energy) < 1e-13

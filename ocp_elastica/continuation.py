@@ -153,8 +153,9 @@ def admissible_range(
 
 def _march(sc: Scene, sol: Solution, param: str, free: str, direction: float, h: float) -> RangeEnd:
     cur = sol
-    phase = next(ph for ph in cur.nlp.structure.phases if ph.free == free)
-    lower, upper = phase.lower, phase.upper
+    lbx, ubx = cur.nlp.bounds(cur.params)
+    i = cur.nlp.free_index[free]
+    lower, upper = lbx[i] / cur.length, ubx[i] / cur.length
     rule_end: RangeEnd | None = None
     while h > 1e-11 * max(1.0, abs(float(cur.params[param]))):
         p_cur = float(cur.params[param])

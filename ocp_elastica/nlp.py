@@ -395,7 +395,8 @@ class NLP:
         for ph in self.structure.phases:
             if ph.free is not None:
                 i = self.free_index[ph.free]
-                lbx[i], ubx[i] = ph.lower * ell, ph.upper * ell
+                lbx[i] = float(expr.evaluate(ph.lower, values)) * ell
+                ubx[i] = float(expr.evaluate(ph.upper, values)) * ell
         return lbx, ubx
 
     def default_start(self, values: dict) -> np.ndarray:
@@ -405,7 +406,7 @@ class NLP:
         x0 = np.zeros(self.nx)
         for ph in self.structure.phases:
             if ph.free is not None:
-                x0[self.free_index[ph.free]] = ph.init * ell
+                x0[self.free_index[ph.free]] = float(expr.evaluate(ph.init, values)) * ell
         starts, lengths, _ = self.eval_geometry(x0, pv)
         env = {k: v for k, v in values.items()}
         for i, ph in enumerate(self.structure.phases):

@@ -97,9 +97,9 @@ class Phase:
     kind: str
     length: str | float | None = None
     free: str | None = None
-    init: float = 0.5
-    lower: float = 1e-6
-    upper: float = 1.0
+    init: Any = 0.5
+    lower: Any = 1e-6
+    upper: Any = 1.0
     angle: str | float | None = None
     guess: Any = None  # initial guess θ(s) for a free phase: an expression in s and the parameters
 
@@ -140,6 +140,7 @@ class Scene:
     rules: tuple[Rule, ...] = ()
     source: str | None = None
     seed_cases: tuple[dict, ...] = field(default=(), compare=False)
+    boundaries: tuple[tuple[str, str], ...] = ()  # reported boundary positions: (name, "PHASE.start|end")
 
     # -- parameters -------------------------------------------------------------------
     def params(self, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -281,6 +282,7 @@ def from_dict(data: dict, source: str | None = None) -> Scene:
             rules=rules,
             source=source,
             seed_cases=tuple(data.get("cases", [])),
+            boundaries=tuple((str(k), str(v)) for k, v in data.get("boundaries", {}).items()),
         )
     except (KeyError, TypeError) as exc:
         raise SceneError(f"{where}: malformed scene ({exc})") from None

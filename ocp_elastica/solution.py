@@ -59,9 +59,17 @@ class Solution:
 
     @property
     def free(self) -> dict[str, float]:
-        """Free boundaries (free phase lengths) in units of ℓ."""
+        """Free boundaries (free phase lengths) in units of ℓ, and the boundary positions the scene
+        names (e.g. the sleeve exit a2 of the arm scale)."""
         ell = self.length
-        return {n: float(self.x[i]) / ell for n, i in self.nlp.free_index.items()}
+        out = {n: float(self.x[i]) / ell for n, i in self.nlp.free_index.items()}
+        names = [ph.name for ph in self.nlp.structure.phases]
+        starts, lengths, _ = self._geom
+        for name, where in self.nlp.structure.scene.boundaries:
+            phase, side = where.split(".")
+            i = names.index(phase)
+            out[name] = float(starts[i] + (lengths[i] if side == "end" else 0.0)) / ell
+        return out
 
     @property
     def multipliers(self) -> dict[str, float]:
@@ -224,6 +232,9 @@ class Solution:
         }
         if self.end_moment is not None:
             d["end_moment"] = self.end_moment
+        links = {k[5:]: -v for k, v in self.multipliers.items() if k.startswith("link:")}
+        if links:
+            d["boundary_moments"] = links  # EI θ' at each phase link, from its multiplier
         if stability:
             d["stability"] = self.stability().to_dict()
             d["criteria"] = self.criteria()

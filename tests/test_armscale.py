@@ -1,0 +1,93 @@
+"""The elastica arm scale (section 4.6): equilibrium, the operating relation (4.115), stability.
+
+References: a shooting construction of the two-pendula solution with solve_ivp (section 4.6.4),
+finite differences of the reduced energy Π(a1), and (4.115) evaluated on the solution's positions.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from conftest import rel
+from hypothesis import given, settings
+from hypothesis import strategies as hs
+from scipy.integrate import solve_ivp
+
+import ocp_elastica as oe
+from ocp_elastica.solver import fixed_boundary_solve
+
+SEED = {"p1": 20.0, "p2": 40.0, "alpha_deg": 60.0}
+
+
+def pendula(theta0_deg: float, p1: float, p2: float, alpha: float):
+    """Section 4.6.4 by shooting: arm 1 from θ(0) = θ0, θ'(0) = 0 until θ = 0 (a1, θ'(a1⁻)); the
+    jump (4.126) θ'(a2⁺)² = θ'(a1⁻)² + 2 (p1 + p2) cos α; arm 2 until θ' = 0 (its length)."""
+    up = lambda t, y: y[0]  # noqa: E731
+    up.terminal, up.direction = True, 1
+    r1 = solve_ivp(lambda t, y: [y[1], p1 * math.sin(y[0] + alpha)], (0, 5), [math.radians(theta0_deg), 0.0],
+                   events=up, rtol=1e-13, atol=1e-14, method="DOP853")
+    a1, u1 = r1.t_events[0][0], r1.y_events[0][0][1]
+    u2 = math.sqrt(u1**2 + 2 * (p1 + p2) * math.cos(alpha))
+    rest = lambda t, y: y[1]  # noqa: E731
+    rest.terminal = True
+    r2 = solve_ivp(lambda t, y: [y[1], -p2 * math.sin(y[0] + alpha)], (0, 5), [0.0, u2], events=rest,
+                   rtol=1e-13, atol=1e-14, method="DOP853")
+    return {"a1": a1, "u1": u1, "u2": u2, "arm2": r2.t_events[0][0], "thetal": r2.y_events[0][0][0]}
+
+
+def test_two_pendula_example_against_shooting():
+    """Figs. 4.20-4.21 with the seed's θ(0) = −40° (φ1 = θ + α = 20°): the sleeve comes out 0.36439…,
+    and the toolkit, given that sleeve, returns the same a1, θ(0), θ(ℓ) and jumps of θ'."""
+    ref = pendula(-40.0, 20.0, 40.0, math.radians(60.0))
+    sleeve = 1 - ref["a1"] - ref["arm2"]
+    assert sleeve == pytest.approx(0.3644, abs=5e-5)  # the seed's "36.44 %"
+    sol = oe.solve("armscale", dict(SEED, sleeve=sleeve), intervals=16, degree=8)
+    a1 = sol.free["a1"]
+    assert rel(a1, ref["a1"]) < 1e-9
+    assert sol.free["a2"] == pytest.approx(a1 + sleeve, abs=1e-14)
+    assert rel(sol.theta0, math.radians(-40.0)) < 1e-9
+    assert rel(sol.thetal, ref["thetal"]) < 1e-9
+    # θ'(a1⁻) and θ'(a2⁺) from the link multipliers (the moments M_a1, M_a2 with EI = 1)
+    assert rel(-sol.multipliers["link:arm1|sleeve"], ref["u1"]) < 1e-9
+    assert rel(-sol.multipliers["link:sleeve|arm2"], ref["u2"]) < 1e-9
+    # the seed's printed (4.128)-(4.130) are 0.4022, 4.19465 and 8.80633: a1 rounds to 0.4021, and the
+    # two speeds differ in the 4th digit (see docs/armscale.md)
+    assert round(a1, 4) == 0.4021
+    assert abs(ref["u1"] - 4.19465) > 5e-4 and abs(ref["u2"] - 8.80633) > 1e-3
+
+
+def test_two_pendula_example_is_a_maximum_of_the_reduced_energy():
+    sol = oe.solve("armscale", SEED)
+    stab = sol.stability()
+    k = stab.interface_stiffness["a1"]
+    nlp, pv, a = sol.nlp, sol.nlp.pvec(sol.params), sol.free["a1"]
+
+    def G(d):  # dΠ/da1 with θ re-solved at a1 + d
+        return fixed_boundary_solve(nlp, sol.params, pv, {"a1": a + d}, sol.x, polish=True)[2]
+
+    h = 2e-3
+    fd = (4 * (G(h / 2) - G(-h / 2)) / h - (G(h) - G(-h)) / (2 * h)) / 3
+    assert rel(k, fd) < 1e-6
+    assert k < 0 and stab.verdict == "unstable" and stab.negative_eigenvalues == 1
+
+
+def _balance(sol) -> float:
+    """(4.115): P1 cos(θ(0) + α) + P2 cos(θ(ℓ) + α) − ρ0 g ĝ·(r(ℓ) − r(0)) − (M2² − M1²)/(2EI)."""
+    p = sol.params
+    al = math.radians(p["alpha_deg"])
+    g_hat = np.array([-math.cos(al), math.sin(al)])
+    r = sol.position([0.0, sol.length])
+    lhs = p["p1"] * math.cos(sol.theta0 + al) + p["p2"] * math.cos(sol.thetal + al)
+    return lhs - p["weight"] * g_hat @ (r[1] - r[0]) - (p["m2"] ** 2 - p["m1"] ** 2) / 2
+
+
+@settings(max_examples=12, deadline=None)
+@given(p1=hs.floats(2.0, 30.0), p2=hs.floats(2.0, 30.0), alpha=hs.floats(15.0, 75.0), sleeve=hs.floats(0.1, 0.4),
+       weight=hs.floats(0.0, 3.0), m1=hs.floats(-1.0, 1.0), m2=hs.floats(-1.0, 1.0))
+def test_operating_relation_4_115_property(p1, p2, alpha, sleeve, weight, m1, m2):
+    params = {"p1": p1, "p2": p2, "alpha_deg": alpha, "sleeve": sleeve, "weight": weight, "m1": m1, "m2": m2}
+    try:
+        sol = oe.solve("armscale", params, intervals=12, degree=8)
+    except oe.NoEquilibrium:
+        return  # no equilibrium with the sleeve entry inside the rod for these loads
+    assert abs(_balance(sol)) < 1e-9 * (1 + p1 + p2)

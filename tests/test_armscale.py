@@ -91,3 +91,19 @@ def test_operating_relation_4_115_property(p1, p2, alpha, sleeve, weight, m1, m2
     except oe.NoEquilibrium:
         return  # no equilibrium with the sleeve entry inside the rod for these loads
     assert abs(_balance(sol)) < 1e-9 * (1 + p1 + p2)
+
+
+@pytest.mark.parametrize("p2, alpha, sleeve", [(20.0, 60.0, 0.3), (40.0, 30.0, 0.3), (5.0, 45.0, 0.4),
+                                               (3.43759, 80.0, 0.2)])
+def test_single_arm_closed_form_4_131_gives_the_arm_length(p2, alpha, sleeve):
+    """p1 = 0: θ(ℓ) + α = 90° (4.127) and f(ω2, α) = (K(1/2) − √2 F(α/2, 2))/ω2 (4.131), with the
+    parameter convention K(m), F(φ, m). f is the length ℓ − a2 of the loaded arm, not a2/ℓ as printed."""
+    from scipy.special import ellipk, ellipkinc
+
+    phi = math.radians(alpha) / 2
+    # F(φ | m) for m = 2 > 1 by the reciprocal-parameter transformation: F(β | 1/2)/√2, sin β = √2 sin φ
+    F2 = ellipkinc(math.asin(math.sqrt(2) * math.sin(phi)), 0.5) / math.sqrt(2)
+    f = (ellipk(0.5) - math.sqrt(2) * F2) / math.sqrt(p2)
+    sol = oe.solve("armscale", {"p1": 0.0, "p2": p2, "alpha_deg": alpha, "sleeve": sleeve}, intervals=16, degree=8)
+    assert rel(1 - sol.free["a2"], f) < 1e-9
+    assert sol.thetal + math.radians(alpha) == pytest.approx(math.pi / 2, abs=1e-10)

@@ -150,9 +150,11 @@ def cmd_list(args) -> int:
 def cmd_show(args) -> int:
     sc = scene_mod.load(args.scene)
     print(f"{sc.name}: {sc.title}\nparameters:")
-    for p in sc.parameters.values():
-        default = "unset" if p.optional and p.default is None else p.default
-        print(f"  {p.name:8s} default {default!s:8s} range {p.range_text():24s} {p.doc}")
+    rows = [(p.name, "unset" if p.optional and p.default is None else str(p.default), p.range_text(), p.doc)
+            for p in sc.parameters.values()]
+    w = [max(len(r[i]) for r in rows) for i in range(3)]
+    for name, default, rng, doc in rows:
+        print(f"  {name:{w[0]}s}  default {default:{w[1]}s}  range {rng:{w[2]}s}  {doc}")
     return 0
 
 

@@ -141,7 +141,9 @@ def admissible_range(
     sc = load_scene(scene) if isinstance(scene, str) else scene
     sol = start or solve(sc, params, intervals=intervals, degree=degree)
     if len(sol.nlp.free_index) != 1:
-        raise SceneError("admissible_range follows one free boundary")
+        raise SceneError(
+            f"admissible_range follows a free boundary: scene {sc.name} has {len(sol.nlp.free_index)}, it needs one"
+        )
     (free, _), = sol.nlp.free_index.items()
     p0 = float(sol.params[param])
     h0 = step or 0.05 * max(1.0, abs(p0))

@@ -141,6 +141,7 @@ class Scene:
     source: str | None = None
     seed_cases: tuple[dict, ...] = field(default=(), compare=False)
     boundaries: tuple[tuple[str, str], ...] = ()  # reported boundary positions: (name, "PHASE.start|end")
+    outputs: tuple[tuple[str, str], ...] = ()  # reported quantities: (name, expression of params and results)
 
     # -- parameters -------------------------------------------------------------------
     def params(self, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -283,6 +284,7 @@ def from_dict(data: dict, source: str | None = None) -> Scene:
             source=source,
             seed_cases=tuple(data.get("cases", [])),
             boundaries=tuple((str(k), str(v)) for k, v in data.get("boundaries", {}).items()),
+            outputs=tuple((str(k), str(v)) for k, v in data.get("outputs", {}).items()),
         )
     except (KeyError, TypeError) as exc:
         raise SceneError(f"{where}: malformed scene ({exc})") from None

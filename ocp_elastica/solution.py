@@ -197,6 +197,21 @@ class Solution:
             out[k] = 0.5 * EI * (dth[k] - k0) ** 2 + lever @ [np.cos(th[k]), np.sin(th[k])] - m * dth[k]
         return out
 
+    def outputs(self) -> dict[str, float]:
+        """The scene's declared outputs, evaluated on the solution. Names available to them: the
+        parameters, the free boundaries, theta0, thetal, dtheta0, dthetal (θ' at the ends), X0, Y0,
+        Xl, Yl (end positions relative to the anchor), energy."""
+        decl = self.nlp.structure.scene.outputs
+        if not decl:
+            return {}
+        r = self.position([0.0, self.length])
+        env = {k: v for k, v in self.params.items()}
+        env.update(self.free)
+        env.update(theta0=self.theta0, thetal=self.thetal, dtheta0=float(self.dtheta(0.0)[0]),
+                   dthetal=float(self.dtheta(self.length, "-")[0]), X0=r[0, 0], Y0=r[0, 1], Xl=r[1, 0],
+                   Yl=r[1, 1], energy=self.energy)
+        return {name: float(expr.evaluate(text, env)) for name, text in decl}
+
     # -- stability -------------------------------------------------------------------------------
     def stability(self):
         """The stability verdict (reduced Hessian): see ocp_elastica.stability.analyse."""
@@ -235,6 +250,7 @@ class Solution:
         links = {k[5:]: -v for k, v in self.multipliers.items() if k.startswith("link:")}
         if links:
             d["boundary_moments"] = links  # EI θ' at each phase link, from its multiplier
+        d.update(self.outputs())
         if stability:
             d["stability"] = self.stability().to_dict()
             d["criteria"] = self.criteria()

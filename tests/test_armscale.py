@@ -91,6 +91,7 @@ def test_operating_relation_4_115_property(p1, p2, alpha, sleeve, weight, m1, m2
     except oe.NoEquilibrium:
         return  # no equilibrium with the sleeve entry inside the rod for these loads
     assert abs(_balance(sol)) < 1e-9 * (1 + p1 + p2)
+    assert abs(sol.outputs()["balance_residual"]) < 1e-10 * (1 + p1 + p2)  # the scene's own certificate
 
 
 @pytest.mark.parametrize("p2, alpha, sleeve", [(20.0, 60.0, 0.3), (40.0, 30.0, 0.3), (5.0, 45.0, 0.4),

@@ -80,10 +80,8 @@ def solve(
     scene, values, nlp = _resolve(scene, params, intervals, degree, mesh)
     pv = nlp.pvec(values)
     x0, lam0 = _start(nlp, values, start)
-    if method == "stationary" and start is not None:
-        x, lam, iters, res = _newton(nlp, x0, lam0, pv, maxiter=60)
-        candidates, status = [(x, lam, res)], "converged"
-    elif method == "stationary" and not nlp.free_index:  # Newton from the scene's guess
+    if method == "stationary" and (start is not None or not nlp.free_index):
+        # Newton from the start, or from the scene's guess when there is no free boundary to scan
         x, lam, iters, res = _newton(nlp, x0, lam0, pv, maxiter=60)
         candidates, status = [(x, lam, res)], "converged"
     elif method == "stationary":
@@ -107,9 +105,9 @@ def solve(
         if error_tol is not None:
             good = [s for s in sols if s.error_estimate <= error_tol]
             if not good:
-                worst = min(s.error_estimate for s in sols)
+                best = min(s.error_estimate for s in sols)
                 raise SolveError(
-                    f"error estimate {worst:.3g} exceeds error_tol = {error_tol:.3g}: refine the mesh "
+                    f"error estimate {best:.3g} exceeds error_tol = {error_tol:.3g}: refine the mesh "
                     f"(--intervals/--degree) or raise error_tol"
                 )
             sols = good

@@ -2,6 +2,7 @@
 
     ocp-elastica solve SCENE [--set NAME=VALUE ...] [--intervals N] [--degree D] [--json]
     ocp-elastica critical SCENE --param NAME [--set NAME=VALUE ...] [--index K] [--json]
+    ocp-elastica weigh --theta0 A --thetal B [--sigma-theta0 S] [--sigma-thetal S] [--degrees] [--set ...]
     ocp-elastica range SCENE --param NAME [--set NAME=VALUE ...] [--json]
     ocp-elastica demo [--json]
     ocp-elastica list
@@ -116,6 +117,24 @@ def cmd_critical(args) -> int:
     return 0
 
 
+def cmd_weigh(args) -> int:
+    from .weigh import weigh
+
+    sc = scene_mod.load("armscale")
+    params = _parse_set(args.set or [], sc)
+    if "p2" in params:
+        raise SceneError("weigh determines p2: do not --set it")
+    conv = math.radians if args.degrees else float
+    out = weigh(params, conv(args.theta0), conv(args.thetal), conv(args.sigma_theta0), conv(args.sigma_thetal),
+                intervals=args.intervals, degree=args.degree)
+    if args.json:
+        print(json.dumps(_clean(out)))
+    else:
+        print(f"p2 = {out['p2']:.12g} ± {out['uncertainty']:.3g} (P2 ℓ²/EI, by (4.115); "
+              f"dp2/dtheta0 = {out['dp2_dtheta0']:.6g}, dp2/dthetal = {out['dp2_dthetal']:.6g} per rad)")
+    return 0
+
+
 def cmd_range(args) -> int:
     from .continuation import admissible_range
 
@@ -181,6 +200,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--method", choices=["auto", "minimize", "stationary"], default="auto")
     p.add_argument("--json", action="store_true")
     p.set_defaults(fn=cmd_critical)
+    p = sub.add_parser("weigh", help="arm scale: p2 from the measured end angles by (4.115)")
+    p.add_argument("--theta0", type=float, required=True, help="measured θ(0) [rad, or deg with --degrees]")
+    p.add_argument("--thetal", type=float, required=True, help="measured θ(ℓ) [rad, or deg with --degrees]")
+    p.add_argument("--sigma-theta0", type=float, default=0.0, help="standard error of θ(0)")
+    p.add_argument("--sigma-thetal", type=float, default=0.0, help="standard error of θ(ℓ)")
+    p.add_argument("--degrees", action="store_true", help="angles and their errors in degrees")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE", help="p1, alpha_deg, sleeve, weight, m1, m2")
+    p.add_argument("--intervals", type=int, default=12)
+    p.add_argument("--degree", type=int, default=8)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(fn=cmd_weigh)
     p = sub.add_parser("range", help="the admissible range of a parameter along the equilibrium branch")
     p.add_argument("scene")
     p.add_argument("--param", required=True, help="the numeric parameter to vary")

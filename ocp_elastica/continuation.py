@@ -40,9 +40,11 @@ def sensitivity(sol: Solution, param: str) -> dict[str, Any]:
         raise SolveError(f"the KKT matrix is singular: no sensitivity w.r.t. {param} (a fold or bifurcation)")
     ell = sol.length
     out = {"dz": dz, "free": {n: dz[i] / ell for n, i in nlp.free_index.items()}}
-    first = nlp.structure.phases[0]
+    first, last = nlp.structure.phases[0], nlp.structure.phases[-1]
     if first.kind == "free":
         out["theta0"] = dz[nlp.theta_slices[first.name].start]
+    if last.kind == "free":
+        out["thetal"] = dz[nlp.theta_slices[last.name].stop - 1]
     return out
 
 

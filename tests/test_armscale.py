@@ -108,3 +108,48 @@ def test_single_arm_closed_form_4_131_gives_the_arm_length(p2, alpha, sleeve):
     sol = oe.solve("armscale", {"p1": 0.0, "p2": p2, "alpha_deg": alpha, "sleeve": sleeve}, intervals=16, degree=8)
     assert rel(1 - sol.free["a2"], f) < 1e-9
     assert sol.thetal + math.radians(alpha) == pytest.approx(math.pi / 2, abs=1e-10)
+
+
+@pytest.mark.parametrize("extra", [{}, {"m1": 0.4, "m2": -0.7}, {"weight": 2.0}, {"weight": 1.5, "m1": -0.5}])
+def test_weighing_round_trip(extra):
+    """Forward: p2 = 40 → angles; weigh: angles → p2 by (4.115), back to 1e-9."""
+    from ocp_elastica.weigh import weigh
+
+    params = dict(SEED, sleeve=0.3644, **extra)
+    sol = oe.solve("armscale", params, intervals=12, degree=8)
+    given = {k: v for k, v in params.items() if k != "p2"}
+    out = weigh(given, sol.theta0, sol.thetal, 1e-3, 1e-3, intervals=12, degree=8)
+    assert rel(out["p2"], 40.0) < 1e-9
+    # the propagated uncertainty against a finite difference of the closed form / fixed point
+    h = 1e-6
+    up = weigh(given, sol.theta0 + h, sol.thetal, intervals=12, degree=8)["p2"]
+    dn = weigh(given, sol.theta0 - h, sol.thetal, intervals=12, degree=8)["p2"]
+    if not extra.get("weight"):
+        assert rel(out["dp2_dtheta0"], (up - dn) / (2 * h)) < 1e-6
+
+
+def test_prediction_sensitivities_against_finite_differences():
+    from ocp_elastica.weigh import predict
+
+    out = predict(SEED)
+    h = 1e-5
+    a = oe.solve("armscale", dict(SEED, p2=40.0 + h))
+    b = oe.solve("armscale", dict(SEED, p2=40.0 - h))
+    assert rel(out["da1_dp2"], (a.free["a1"] - b.free["a1"]) / (2 * h)) < 1e-6
+    assert rel(out["dthetal_dp2"], (a.thetal - b.thetal) / (2 * h)) < 1e-6
+    assert rel(out["dtheta0_dp2"], (a.theta0 - b.theta0) / (2 * h)) < 1e-6
+
+
+def test_weigh_cli(capsys):
+    import json
+
+    from ocp_elastica.cli import main
+
+    sol = oe.solve("armscale", SEED, intervals=12, degree=8)
+    assert main(["weigh", "--theta0", repr(sol.theta0), "--thetal", repr(sol.thetal), "--sigma-theta0", "1e-3",
+                 "--sigma-thetal", "1e-3", "--set", "p1=20", "--set", "alpha_deg=60", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert rel(d["p2"], 40.0) < 1e-9 and d["uncertainty"] > 0
+    assert main(["weigh", "--theta0", "0", "--thetal", "30", "--degrees", "--set", "alpha_deg=60"]) == 2
+    assert "horizontal" in capsys.readouterr().err
+    assert main(["weigh", "--theta0", "0", "--thetal", "0", "--set", "p2=3"]) == 2

@@ -66,13 +66,12 @@ def weigh(
         a, (fa, sol) = p2, F(p2)
         b = a * (1 + 1e-3) + 1e-6
         fb, sol = F(b)
-        for iterations in range(1, 40):
-            if abs(fb) < 1e-12 * max(1.0, abs(b)):
-                break
+        while abs(fb) >= 1e-12 * max(1.0, abs(b)):
+            iterations += 1
+            if iterations > 40:
+                raise SolveError("weigh: the fixed point of (4.115) with the rod's weight did not converge")
             a, b, fa = b, b - fb * (b - a) / (fb - fa), fb
             fb, sol = F(b)
-        else:
-            raise SolveError("weigh: the fixed point of (4.115) with the rod's weight did not converge")
         p2 = b
     if not p2 > 0:
         raise SceneError(f"the measured angles give p2 = {p2:.6g} ≤ 0: no weight on the arm at ξ = ℓ fits them")

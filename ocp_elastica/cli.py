@@ -177,47 +177,44 @@ def cmd_show(args) -> int:
     return 0
 
 
+def _common(p, *, scene: bool = False, param: bool = False, method: bool = False, intervals: int = 10,
+            degree: int = 6, set_help: str = "the starting parameters (repeatable)"):
+    """The arguments the solving subcommands share."""
+    if scene:
+        p.add_argument("scene")
+    if param:
+        p.add_argument("--param", required=True, help="the numeric parameter to vary")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE", help=set_help)
+    p.add_argument("--intervals", type=int, default=intervals, help=f"collocation intervals per phase ({intervals})")
+    p.add_argument("--degree", type=int, default=degree, help=f"collocation degree 1..12 ({degree})")
+    if method:
+        p.add_argument("--method", choices=["auto", "minimize", "stationary"], default="auto")
+    p.add_argument("--json", action="store_true", help="print exactly one JSON object")
+    return p
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = _Parser(prog="ocp-elastica", description="Equilibria of planar elastic rods as arc-length OCPs.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    p = sub.add_parser("solve", help="solve a scene (catalogue name or path to a scene file)")
-    p.add_argument("scene")
-    p.add_argument("--set", action="append", metavar="NAME=VALUE", help="set a parameter (repeatable)")
-    p.add_argument("--intervals", type=int, default=10, help="collocation intervals per phase (default 10)")
-    p.add_argument("--degree", type=int, default=6, help="collocation degree 1..12 (default 6)")
-    p.add_argument("--method", choices=["auto", "minimize", "stationary"], default="auto")
-    p.add_argument("--json", action="store_true", help="print exactly one JSON object")
+    p = _common(sub.add_parser("solve", help="solve a scene (catalogue name or path to a scene file)"),
+                scene=True, method=True, set_help="set a parameter (repeatable)")
     p.add_argument("--plot", metavar="FILE.png", help="render the shape and θ(s) to a PNG")
     p.add_argument("--no-stability", action="store_true", help="skip the stability analysis")
     p.set_defaults(fn=cmd_solve)
-    p = sub.add_parser("critical", help="the critical value of a parameter (λ_min crosses zero on this branch)")
-    p.add_argument("scene")
-    p.add_argument("--param", required=True, help="the numeric parameter to vary")
-    p.add_argument("--set", action="append", metavar="NAME=VALUE", help="the starting parameters (repeatable)")
+    p = _common(sub.add_parser("critical", help="the critical value of a parameter (λ_min crosses zero)"),
+                scene=True, param=True, method=True)
     p.add_argument("--index", type=int, default=1, help="which eigenvalue: 1 (lowest, default), 2, 3")
-    p.add_argument("--intervals", type=int, default=10)
-    p.add_argument("--degree", type=int, default=6)
-    p.add_argument("--method", choices=["auto", "minimize", "stationary"], default="auto")
-    p.add_argument("--json", action="store_true")
     p.set_defaults(fn=cmd_critical)
-    p = sub.add_parser("weigh", help="arm scale: p2 from the measured end angles by (4.115)")
+    p = _common(sub.add_parser("weigh", help="arm scale: p2 from the measured end angles by (4.115)"),
+                intervals=12, degree=8, set_help="p1, alpha_deg, sleeve, weight, m1, m2")
     p.add_argument("--theta0", type=float, required=True, help="measured θ(0) [rad, or deg with --degrees]")
     p.add_argument("--thetal", type=float, required=True, help="measured θ(ℓ) [rad, or deg with --degrees]")
     p.add_argument("--sigma-theta0", type=float, default=0.0, help="standard error of θ(0)")
     p.add_argument("--sigma-thetal", type=float, default=0.0, help="standard error of θ(ℓ)")
     p.add_argument("--degrees", action="store_true", help="angles and their errors in degrees")
-    p.add_argument("--set", action="append", metavar="NAME=VALUE", help="p1, alpha_deg, sleeve, weight, m1, m2")
-    p.add_argument("--intervals", type=int, default=12)
-    p.add_argument("--degree", type=int, default=8)
-    p.add_argument("--json", action="store_true")
     p.set_defaults(fn=cmd_weigh)
-    p = sub.add_parser("range", help="the admissible range of a parameter along the equilibrium branch")
-    p.add_argument("scene")
-    p.add_argument("--param", required=True, help="the numeric parameter to vary")
-    p.add_argument("--set", action="append", metavar="NAME=VALUE", help="the starting parameters (repeatable)")
-    p.add_argument("--intervals", type=int, default=10)
-    p.add_argument("--degree", type=int, default=6)
-    p.add_argument("--json", action="store_true")
+    p = _common(sub.add_parser("range", help="the admissible range of a parameter along the equilibrium branch"),
+                scene=True, param=True)
     p.set_defaults(fn=cmd_range)
     p = sub.add_parser("demo", help="solve the seed's scenes and print a results table")
     p.add_argument("--json", action="store_true")

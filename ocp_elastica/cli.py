@@ -64,17 +64,23 @@ def _clean(obj: Any) -> Any:
     return obj
 
 
-def _summary(d: dict[str, Any]) -> str:
+def _summary(d: dict[str, Any], outputs: tuple[str, ...] = ()) -> str:
     took = f"{d['method']}, {d['iterations']} iterations, {d['solve_time_s'] * 1e3:.1f} ms"
     lines = [f"scene {d['scene']}: {d['status']} ({took})"]
     lines.append("  parameters: " + ", ".join(f"{k} = {v}" for k, v in d["params"].items()))
     for k, v in d["free"].items():
         lines.append(f"  free boundary {k} / length = {v:.15g}")
     lines.append(f"  theta(0) = {d['theta0']:.15g} rad ({math.degrees(d['theta0']):.6f} deg)")
+    lines.append(f"  theta(l) = {d['thetal']:.15g} rad ({math.degrees(d['thetal']):.6f} deg)")
     if "end_moment" in d:
         lines.append(f"  end moment at the clamp (M0 length/EI) = {d['end_moment']:.15g}")
     for k, v in d.get("boundary_moments", {}).items():
         lines.append(f"  moment at {k} (from its multiplier) = {v:.15g}")
+    for k, v in d.get("reactions", {}).items():
+        text = "[" + ", ".join(f"{c:.12g}" for c in v) + "]" if isinstance(v, list) else f"{v:.15g}"
+        lines.append(f"  reaction {k} = {text}")
+    for k in outputs:
+        lines.append(f"  {k} = {d[k]:.3e}" if abs(d[k]) < 1e-6 else f"  {k} = {d[k]:.15g}")
     lines.append(f"  energy Pi = {d['energy']:.15g}")
     est = d["error_estimate"]
     lines.append(f"  KKT residual = {d['kkt_residual']:.2e}, error estimate = {est:.2e}" if est is not None else
@@ -97,7 +103,7 @@ def cmd_solve(args) -> int:
         from .plot import plot_solution
 
         plot_solution(sol, args.plot)
-    print(json.dumps(d) if args.json else _summary(d))
+    print(json.dumps(d) if args.json else _summary(d, tuple(name for name, _ in sc.outputs)))
     return 0
 
 

@@ -100,7 +100,6 @@ def _configure(scene: Scene, values: dict) -> Structure:
         )
         for p in scene.phases
     )
-    names = [p.name for p in phases]
     terms = []
     for t in scene.terms:
         if t.when is not None and not expr.evaluate(pick(t.when, values), values):
@@ -110,19 +109,7 @@ def _configure(scene: Scene, values: dict) -> Structure:
         if t.kind in ("force", "moment") and expr.is_zero(_num(value, numeric)):
             continue  # a load that is exactly zero is not part of the formulation
         terms.append(Term(kind=t.kind, at=pick(t.at, values), value=_freeze(value), phase=t.phase, name=t.name))
-    anchor = pick(scene.anchor, values)
-    if anchor == "start":
-        a = 0
-    elif anchor == "end":
-        a = len(phases)
-    else:
-        try:
-            pname, side = str(anchor).split(".")
-            a = names.index(pname) + (1 if side == "end" else 0)
-        except ValueError:
-            raise SceneError(
-                f"scene {scene.name}: anchor {anchor!r} must be start, end or PHASE.start/PHASE.end"
-            ) from None
+    a = boundary_index(scene, pick(scene.anchor, values), "anchor")
     numeric = tuple(n for n in scene.numeric_names() if values[n] is not None)
     rod = scene.rod
     rod_t = (rod.length, rod.EI, rod.kappa0, pick(rod.weight, values), tuple(rod.gravity))
@@ -130,6 +117,26 @@ def _configure(scene: Scene, values: dict) -> Structure:
         rod_t = rod_t[:3] + (None,) + rod_t[4:]
     structural = tuple((k, v) for k, v in values.items() if v is None or isinstance(v, str))
     return Structure(scene, phases, a, tuple(terms), numeric, rod_t, structural)
+
+
+def boundary_index(scene: Scene, where: Any, what: str) -> int:
+    """Index of a phase boundary named 'start', 'end' or 'PHASE.start' / 'PHASE.end' (0 = ξ = 0,
+    i = the start of phase i, len(phases) = ξ = ℓ)."""
+    names = [p.name for p in scene.phases]
+    if where == "start":
+        return 0
+    if where == "end":
+        return len(names)
+    try:
+        pname, side = str(where).split(".")
+        if side not in ("start", "end"):
+            raise ValueError
+        return names.index(pname) + (1 if side == "end" else 0)
+    except ValueError:
+        raise SceneError(
+            f"scene {scene.name}: {what} {where!r} must be start, end or PHASE.start/PHASE.end with PHASE one of "
+            f"{', '.join(names)}"
+        ) from None
 
 
 def _freeze(v):
@@ -174,7 +181,31 @@ class NLP:
         self.free_names = [ph.free for ph in st.phases if ph.free is not None]
         free_syms = {name: ca.SX.sym(name) for name in self.free_names}
         self.free_index = {name: offset + i for i, name in enumerate(self.free_names)}
-        self.x = ca.vertcat(*blocks, *[free_syms[n] for n in self.free_names])
+        offset += len(self.free_names)
+        # positions mode (a scene with pins): the boundary positions R_k and the lengths of the
+        # phases held between two pins are unknowns too (auxiliary: not free boundaries)
+        pins = [t for t in st.terms if t.kind == "pin"]
+        self.positions = bool(pins)
+        self.pins = {boundary_index(st.scene, t.at, "pin"): t for t in pins}
+        aux, pinned_length = [], {}
+        for i, ph in enumerate(st.phases):
+            if ph.length == "pins":
+                if ph.kind != "fixed" or i not in self.pins or i + 1 not in self.pins:
+                    raise SceneError(
+                        f"scene {st.scene.name}: phase {ph.name} has length 'pins': it must be a fixed phase "
+                        f"with a pin at both ends"
+                    )
+                pinned_length[i] = ca.SX.sym(f"L_{ph.name}")
+                aux.append(pinned_length[i])
+            elif ph.kind == "fixed" and i in self.pins and i + 1 in self.pins:
+                raise SceneError(
+                    f"scene {st.scene.name}: fixed phase {ph.name} lies between two pins: its length must be "
+                    f"'pins' (the pins determine it)"
+                )
+        self.pinned_index = {st.phases[i].name: offset + j for j, i in enumerate(pinned_length)}
+        R = [ca.SX.sym(f"R{k}", 2) for k in range(len(st.phases) + 1)] if self.positions else []
+        self.aux_slice = slice(offset, offset + len(aux) + 2 * len(R))
+        self.x = ca.vertcat(*blocks, *[free_syms[n] for n in self.free_names], *aux, *R)
         theta = {ph.name: self.x[self.theta_slices[ph.name]] for ph in st.phases if ph.kind == "free"}
         env.update(free_syms)
 
@@ -183,6 +214,8 @@ class NLP:
         for i, ph in enumerate(st.phases):
             if ph.free is not None:
                 lengths[i] = free_syms[ph.free]
+            elif i in pinned_length:
+                lengths[i] = pinned_length[i]
             elif ph.length != "remainder":
                 lengths[i] = expr.evaluate(ph.length, env)
         if any(v is None for v in lengths):
@@ -211,6 +244,23 @@ class NLP:
             return phi
 
         has_lever = bool(forces["start"] or forces["end"] or q is not None)
+        if self.positions:
+            # dead loads through the end positions; the weight of phase i relative to its outer end
+            # R_out (away from the anchor): −q ∫ ĝ·r ds = −q L ĝ·R_out + ∫ φ_i(s)·t ds, with
+            # φ_i = −q (s_end − s) ĝ before the anchor and q (s − s_start) ĝ after it. The chord
+            # multiplier of phase i is then the contact force n at its inner end.
+            has_lever = q is not None
+
+            def phase_lever(i, s):
+                if i < st.anchor:
+                    arm = -(starts[i] + lengths[i] - s)
+                else:
+                    arm = s - starts[i]
+                return [q * arm * g_hat[0], q * arm * g_hat[1]]
+        else:
+
+            def phase_lever(i, s):
+                return lever(s, i < st.anchor)
 
         # -- energy: Radau quadrature of the density at the collocation points -------------
         tau_c = mesh.node_tau()[1:]
@@ -222,7 +272,6 @@ class NLP:
         J = 0.0
         for i, ph in enumerate(st.phases):
             L, s0 = lengths[i], starts[i]
-            before = i < st.anchor
             if ph.kind == "free":
                 th = theta[ph.name]
                 tc = th[1:]  # θ at the collocation points, interval by interval
@@ -233,7 +282,7 @@ class NLP:
                 k0 = expr.evaluate(k0_expr, e_env) if k0_expr is not None else 0.0
                 dens = 0.5 * EI * (dth - k0) ** 2
                 if has_lever:
-                    phi = lever(s, before)
+                    phi = phase_lever(i, s)
                     dens = dens + phi[0] * ca.cos(tc) + phi[1] * ca.sin(tc)
                 J = J + L * ca.dot(ca.DM(quad_w), dens)
             else:
@@ -246,7 +295,7 @@ class NLP:
                         if k0_expr is not None:
                             dens = 0.5 * expr.evaluate(EI_expr, e_env) * expr.evaluate(k0_expr, e_env) ** 2
                         if has_lever:
-                            phi = lever(s, before)
+                            phi = phase_lever(i, s)
                             dens = dens + phi[0] * ca.cos(ang) + phi[1] * ca.sin(ang)
                         J = J + L * wg * dens
         first, last = st.phases[0], st.phases[-1]
@@ -284,6 +333,45 @@ class NLP:
                     total = total + L * (ca.cos(ang) if comp == 0 else ca.sin(ang))
             g.append(total - expr.evaluate(t.value, env))
             self.g_names.append(t.name or f"span:{t.at}")
+        # -- positions mode: loads on the end positions, chords and pins ----------------------
+        self.chord_names: dict[int, list[str]] = {}
+        if self.positions:
+            n_ph = len(st.phases)
+            for P in forces["start"]:
+                J = J - (P[0] * R[0][0] + P[1] * R[0][1])
+            for P in forces["end"]:
+                J = J - (P[0] * R[n_ph][0] + P[1] * R[n_ph][1])
+            for i, ph in enumerate(st.phases):
+                out = R[i] if i < st.anchor else R[i + 1]
+                if q is not None:
+                    J = J - q * lengths[i] * (g_hat[0] * out[0] + g_hat[1] * out[1])
+                chord = R[i + 1] - R[i]
+                if ph.kind == "free":
+                    tc = theta[ph.name][1:]
+                    L = lengths[i]
+                    chord = chord - L * ca.vertcat(ca.dot(ca.DM(quad_w), ca.cos(tc)), ca.dot(ca.DM(quad_w), ca.sin(tc)))
+                    comps = [(chord[0], "x"), (chord[1], "y")]
+                else:
+                    ang = expr.evaluate(ph.angle, env)
+                    tang = ca.vertcat(ca.cos(ang), ca.sin(ang))
+                    if i in pinned_length:  # held by its pins: only the axial chord (its length)
+                        comps = [(ca.dot(chord, tang) - lengths[i], "t")]
+                    else:
+                        chord = chord - lengths[i] * tang
+                        comps = [(chord[0], "x"), (chord[1], "y")]
+                self.chord_names[i] = []
+                for c, lab in comps:
+                    g.append(c)
+                    self.g_names.append(f"chord:{ph.name}.{lab}")
+                    self.chord_names[i].append(self.g_names[-1])
+            self.pin_names: dict[int, tuple[str, str]] = {}
+            for k, t in sorted(self.pins.items()):
+                val = [expr.evaluate(c, env) for c in t.value]
+                label = t.name or str(t.at)
+                for comp, lab in ((0, "x"), (1, "y")):
+                    g.append(R[k][comp] - val[comp])
+                    self.g_names.append(f"pin:{label}.{lab}")
+                self.pin_names[k] = (f"pin:{label}.x", f"pin:{label}.y")
         # -- links: continuity of θ between phases -------------------------------------------
         for a, b in zip(st.phases[:-1], st.phases[1:]):
             left = theta[a.name][-1] if a.kind == "free" else expr.evaluate(a.angle, env)
@@ -308,6 +396,7 @@ class NLP:
         th_end = end_theta["end"] if end_theta["end"] is not None else expr.evaluate(last.angle, env)
         self.ends = ca.Function("ends", [self.x, self.p], [ca.vertcat(th_start, th_end)])
         self.geometry = ca.Function("geometry", [self.x, self.p], [ca.vertcat(*starts), ca.vertcat(*lengths), ell])
+        self.weight = ca.Function("weight", [self.x, self.p], [q if q is not None else 0.0, ca.vertcat(*g_hat)])
         self.fg = ca.Function("fg", [self.x, self.p], [self.f, self.g])
 
     @cached_property
@@ -407,6 +496,10 @@ class NLP:
         for ph in self.structure.phases:
             if ph.free is not None:
                 x0[self.free_index[ph.free]] = float(expr.evaluate(ph.init, values)) * ell
+        for i, ph in enumerate(self.structure.phases):
+            if ph.name in self.pinned_index:  # the distance between its pins
+                a, b = (np.array([float(expr.evaluate(c, values)) for c in self.pins[k].value]) for k in (i, i + 1))
+                x0[self.pinned_index[ph.name]] = float(np.hypot(*(b - a)))
         starts, lengths, _ = self.eval_geometry(x0, pv)
         env = {k: v for k, v in values.items()}
         for i, ph in enumerate(self.structure.phases):

@@ -88,7 +88,8 @@ def _fmt(x: float) -> str:
 class Phase:
     """An arc-length segment. kind: 'free' (θ a state) or 'fixed' (θ = angle).
 
-    length: an expression, 'remainder' (ℓ minus the other phases), or None with
+    length: an expression, 'remainder' (ℓ minus the other phases), 'pins' (a fixed phase held
+    between two pins: its length is what the pins' distance makes it), or None with
     `free` naming a free length (a free 'final time') with initial guess `init` (in
     units of ℓ) and bounds (`lower`, `upper`, in units of ℓ).
     """
@@ -142,6 +143,8 @@ class Scene:
     seed_cases: tuple[dict, ...] = field(default=(), compare=False)
     boundaries: tuple[tuple[str, str], ...] = ()  # reported boundary positions: (name, "PHASE.start|end")
     outputs: tuple[tuple[str, str], ...] = ()  # reported quantities: (name, expression of params and results)
+    # the basis (two unit vectors, in the scene's frame) on which reaction forces are reported
+    reaction_basis: tuple[tuple[float, float], tuple[float, float]] = ((1.0, 0.0), (0.0, 1.0))
 
     # -- parameters -------------------------------------------------------------------
     def params(self, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -285,6 +288,7 @@ def from_dict(data: dict, source: str | None = None) -> Scene:
             seed_cases=tuple(data.get("cases", [])),
             boundaries=tuple((str(k), str(v)) for k, v in data.get("boundaries", {}).items()),
             outputs=tuple((str(k), str(v)) for k, v in data.get("outputs", {}).items()),
+            reaction_basis=_basis(where, data.get("reactions", {})),
         )
     except (KeyError, TypeError) as exc:
         raise SceneError(f"{where}: malformed scene ({exc})") from None
@@ -292,7 +296,22 @@ def from_dict(data: dict, source: str | None = None) -> Scene:
     return scene
 
 
-KINDS = {"force", "moment", "clamp", "adhesion", "span"}
+def _basis(where: str, data: dict) -> tuple[tuple[float, float], tuple[float, float]]:
+    unknown = sorted(set(data) - {"basis"})
+    if unknown:
+        raise SceneError(f"{where}: [reactions] has unknown key {unknown[0]!r}; known keys: basis")
+    basis = data.get("basis", [[1.0, 0.0], [0.0, 1.0]])
+    try:
+        b = tuple(tuple(float(c) for c in v) for v in basis)
+        ok = len(b) == 2 and all(len(v) == 2 and abs(math.hypot(*v) - 1) < 1e-12 for v in b)
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise SceneError(f"{where}: [reactions] basis must be two unit vectors [[x, y], [x, y]], got {basis!r}")
+    return b  # type: ignore[return-value]
+
+
+KINDS = {"force", "moment", "clamp", "adhesion", "span", "pin"}
 
 
 def validate(scene: Scene) -> None:
@@ -316,6 +335,8 @@ def validate(scene: Scene) -> None:
             raise SceneError(f"scene {scene.name}: unknown term kind {t.kind!r}; expected one of {sorted(KINDS)}")
         if t.phase is not None and t.phase not in names:
             raise SceneError(f"scene {scene.name}: term {t.kind} refers to unknown phase {t.phase}")
+        if t.kind == "pin" and not (isinstance(t.value, (list, tuple)) and len(t.value) == 2):
+            raise SceneError(f"scene {scene.name}: pin at {t.at} needs a position value = [x, y]")
     for r in scene.rules:
         if r.param not in scene.parameters:
             raise SceneError(f"scene {scene.name}: admissibility rule for unknown parameter {r.param}")

@@ -167,16 +167,53 @@ class Solution:
             total += (c1 - c0) * np.array([np.sum(_GW * np.cos(th)), np.sum(_GW * np.sin(th))])
         return sign * total
 
+    def _phase_at(self, s: float, side: str = "+") -> int:
+        """Index of the phase that holds arc length s (at a boundary: right or left limit)."""
+        starts, lengths, _ = self._geom
+        n = len(starts)
+        for i in range(n):
+            lo, hi = starts[i], starts[i] + lengths[i]
+            if side == "+" and (s < hi or i == n - 1) and (s >= lo or i == 0):
+                return i
+            if side == "-" and (s <= hi or i == n - 1) and (s > lo or i == 0):
+                return i
+        return n - 1
+
     def _fields(self, s: float, side: str = "+"):
         before, after, EI, k0, s_a = self.nlp.fields(s, self.x, self.nlp.pvec(self.params))
-        s_a = float(s_a)
-        lever = np.array(before if (s < s_a or (side == "-" and s <= s_a)) else after).ravel()
+        if self.nlp.positions:
+            lever = -self._n(s, side)
+        else:
+            s_a = float(s_a)
+            lever = np.array(before if (s < s_a or (side == "-" and s <= s_a)) else after).ravel()
         return lever, float(EI), float(k0)
 
-    def contact_force(self, s) -> np.ndarray:
-        """n(s) = −Φ(s): the contact force of the dead loads, statically determined from the anchor."""
+    @cached_property
+    def _weight(self) -> tuple[float, np.ndarray]:
+        q, g_hat = self.nlp.weight(self.x, self.nlp.pvec(self.params))
+        return float(q), np.array(g_hat).ravel()
+
+    def _n(self, s: float, side: str = "+") -> np.ndarray:
+        """Positions mode: n(s) from the chord multiplier of the phase (n at its inner end, the one
+        toward the anchor) and n' = −q ĝ; on a phase held by two pins, its axial part only."""
+        i = self._phase_at(s, side)
+        starts, lengths, _ = self._geom
+        inner = starts[i] if i >= self.nlp.structure.anchor else starts[i] + lengths[i]
+        q, g_hat = self._weight
+        mult = self.multipliers
+        names = self.nlp.chord_names[i]
+        if len(names) == 1:  # axial chord: n = N t
+            t = np.array([np.cos(self.theta(s)[0]), np.sin(self.theta(s)[0])])
+            return (mult[names[0]] - q * (s - inner) * (g_hat @ t)) * t
+        return np.array([mult[names[0]], mult[names[1]]]) - q * (s - inner) * g_hat
+
+    def contact_force(self, s, side: str = "+") -> np.ndarray:
+        """n(s), the contact force (the force the part beyond s exerts on the part before it).
+
+        In positions mode (a scene with pins) it comes from the multipliers of the chord
+        constraints; otherwise it is −Φ(s), statically determined by the dead loads from the anchor."""
         s = np.atleast_1d(np.asarray(s, dtype=float))
-        return np.array([-self._fields(sk)[0] for sk in s])
+        return np.array([-self._fields(sk, side)[0] for sk in s])
 
     def moment(self, s) -> np.ndarray:
         """m(s) = EI (θ' − κ0), the bending moment (4.33)."""
@@ -196,6 +233,73 @@ class Solution:
             m = EI * (dth[k] - k0)
             out[k] = 0.5 * EI * (dth[k] - k0) ** 2 + lever @ [np.cos(th[k]), np.sin(th[k])] - m * dth[k]
         return out
+
+    def conserved(self, s, side: str = "+") -> np.ndarray:
+        """C(s) − ρ0 g ĝ·r(s): constant along a rod under dead loads and its weight (4.103), across
+        the phase boundaries too where no material force is supplied (the sleeve edges, (4.111)₃)."""
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        q, g_hat = self._weight
+        return self.material_force(s, side) - q * (self.position(s) @ g_hat)
+
+    def reactions(self) -> dict[str, dict[str, Any]]:
+        """The reactions of the pins (positions mode), from their multipliers: for each pin, the
+        `force` F its support applies to the rod at that point (−ν), its `axial` part F·t (the
+        Eshelby-like force where a curvature jumps) and `normal` part, and the singular `moment`
+        M = m(s⁻) − m(s⁺) there (from the θ-link multiplier; None at a rod end). A phase held by two
+        pins also carries a distributed normal force (per length) that balances the normal part of
+        its weight (4.108); the pin at its outer end carries its resultant, which is taken out of F
+        and reported as `distributed[phase]`. {} for a scene without pins."""
+        nlp = self.nlp
+        if not nlp.positions:
+            return {}
+        mult = self.multipliers
+        starts, lengths, _ = self._geom
+        q, g_hat = self._weight
+        phases = nlp.structure.phases
+        out: dict[str, dict[str, Any]] = {}
+        distributed: dict[str, np.ndarray] = {}
+        lumped = {k: np.zeros(2) for k in nlp.pins}
+        for i, ph in enumerate(phases):
+            if ph.name in nlp.pinned_index:
+                ang = float(self.theta(starts[i] + 0.5 * lengths[i])[0])
+                nrm = np.array([-np.sin(ang), np.cos(ang)])
+                f = -q * (g_hat @ nrm) * nrm
+                distributed[ph.name] = f
+                lumped[i if i < nlp.structure.anchor else i + 1] += f * lengths[i]
+        for k, (nx_, ny_) in nlp.pin_names.items():
+            s = starts[k] if k < len(phases) else self.length
+            F = -np.array([mult[nx_], mult[ny_]]) - lumped[k]
+            side = "+" if k < len(phases) else "-"
+            th = float(self.theta(s)[0]) if side == "+" else float(self._eval(s, 0, "-")[0])
+            t = np.array([np.cos(th), np.sin(th)])
+            moment = None
+            if 0 < k < len(phases):
+                m_left, m_right = self._side_moment(k - 1, "end"), self._side_moment(k, "start")
+                moment = m_left - m_right
+            label = nx_[4:-2]
+            out[label] = {"at": s, "force": F, "axial": float(F @ t), "normal": float(F @ [-t[1], t[0]]),
+                          "moment": moment}
+        if distributed:
+            out["distributed"] = distributed
+        return out
+
+    def _side_moment(self, i: int, side: str) -> float:
+        """m = EI (θ' − κ0) at the start or end of phase i: from the θ-link multiplier on a free
+        phase (−λ at either side of the link), and −EI κ0 on a fixed one."""
+        nlp = self.nlp
+        phases = nlp.structure.phases
+        starts, lengths, _ = self._geom
+        s = starts[i] + (lengths[i] if side == "end" else 0.0)
+        if phases[i].kind == "fixed":
+            _, EI, k0 = self._fields(s, "-" if side == "end" else "+")
+            return -EI * k0
+        other = i + 1 if side == "end" else i - 1
+        a, b = (phases[i], phases[other]) if side == "end" else (phases[other], phases[i])
+        lam = self.multipliers.get(f"link:{a.name}|{b.name}")
+        if lam is None:
+            _, EI, k0 = self._fields(s, "-" if side == "end" else "+")
+            return EI * (float(self.dtheta(s, "-" if side == "end" else "+")[0]) - k0)
+        return -lam
 
     def outputs(self) -> dict[str, float]:
         """The scene's declared outputs, evaluated on the solution. Names available to them: the
@@ -250,6 +354,19 @@ class Solution:
         links = {k[5:]: -v for k, v in self.multipliers.items() if k.startswith("link:")}
         if links:
             d["boundary_moments"] = links  # EI θ' at each phase link, from its multiplier
+        reactions = self.reactions()
+        if reactions:
+            b = np.array(self.nlp.structure.scene.reaction_basis)
+            rep: dict[str, Any] = {}
+            for name, r in reactions.items():
+                if name == "distributed":
+                    rep.update({f"distributed_{ph}": (b @ f).tolist() for ph, f in r.items()})
+                    continue
+                rep[f"F_{name}"] = (b @ r["force"]).tolist()
+                if r["moment"] is not None:
+                    rep[f"M_{name}"] = r["moment"]
+                rep[f"eshelby_{name}"] = r["axial"]
+            d["reactions"] = rep
         d.update(self.outputs())
         if stability:
             d["stability"] = self.stability().to_dict()

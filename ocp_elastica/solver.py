@@ -134,6 +134,7 @@ def transfer(sol: Solution, nlp: NLP) -> np.ndarray:
         x[sl] = T @ sol.x[sol.nlp.theta_slices[name]]
     for name, i in nlp.free_index.items():
         x[i] = sol.x[sol.nlp.free_index[name]]
+    x[nlp.aux_slice] = sol.x[sol.nlp.aux_slice]  # positions and pinned lengths: mesh independent
     return x
 
 

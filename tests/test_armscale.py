@@ -153,3 +153,114 @@ def test_weigh_cli(capsys):
     assert main(["weigh", "--theta0", "0", "--thetal", "30", "--degrees", "--set", "alpha_deg=60"]) == 2
     assert "horizontal" in capsys.readouterr().err
     assert main(["weigh", "--theta0", "0", "--thetal", "0", "--set", "p2=3"]) == 2
+
+
+def shoot_arms(sol):
+    """From the solution's end angles only: arm 1 by solve_ivp from θ(0), θ'(0) = −m1 forward until
+    θ = 0 (a1, θ'(a1⁻)); arm 2 from θ(ℓ), θ'(ℓ) = m2 backward until θ = 0 (a2, θ'(a2⁺)).
+    EI θ'' = (P1 + q s) sin(θ + α) on arm 1 and −(P2 + q (ℓ − s)) sin(θ + α) on arm 2 ((4.118), (4.102))."""
+    p = sol.params
+    al, q = math.radians(p["alpha_deg"]), p["weight"]
+    hit = lambda s, y: y[0]  # noqa: E731
+    hit.terminal = True
+    r1 = solve_ivp(lambda s, y: [y[1], (p["p1"] + q * s) * math.sin(y[0] + al)], (0, 1), [sol.theta0, -p["m1"]],
+                   events=hit, rtol=1e-13, atol=1e-14, method="DOP853")
+    r2 = solve_ivp(lambda s, y: [y[1], -(p["p2"] + q * (1 - s)) * math.sin(y[0] + al)], (1, 0),
+                   [sol.thetal, p["m2"]], events=hit, rtol=1e-13, atol=1e-14, method="DOP853")
+    return {"a1": r1.t_events[0][0], "u1": r1.y_events[0][0][1], "a2": r2.t_events[0][0], "u2": r2.y_events[0][0][1]}
+
+
+LOADS = [{}, {"weight": 2.0}, {"m1": 0.4, "m2": -0.7}, {"weight": 1.5, "m1": -0.5, "m2": 0.3},
+         {"p1": 5.0, "p2": 12.0, "alpha_deg": 35.0, "sleeve": 0.25, "weight": 3.0}]
+
+
+@pytest.mark.parametrize("extra", LOADS)
+def test_reactions_from_multipliers_match_4_116(extra):
+    """F_a1, F_a2 are the multipliers of the pins at the sleeve's entry and exit; (4.116) is evaluated
+    with θ'(a1⁻), θ'(a2⁺) from a shooting that starts from the solution's end angles."""
+    params = {**SEED, "sleeve": 0.3644, **extra}
+    sol = oe.solve("armscale", params, intervals=16, degree=8)
+    ref = shoot_arms(sol)
+    a1, a2 = sol.free["a1"], sol.free["a2"]
+    assert rel(a1, ref["a1"]) < 1e-9 and rel(a2, ref["a2"]) < 1e-9
+    p, q, al = sol.params, sol.params["weight"], math.radians(sol.params["alpha_deg"])
+    r = sol.to_dict()["reactions"]
+    # (4.116): F_a1 = −EI θ'(a1⁻)²/2 A2 + (P1 + ρ0 g a1) sin α A1,
+    #          F_a2 = EI θ'(a2⁺)²/2 A2 + (P2 + ρ0 g (ℓ − a2)) sin α A1
+    assert rel(r["F_a1"][0], (p["p1"] + q * a1) * math.sin(al)) < 1e-10
+    assert rel(r["F_a2"][0], (p["p2"] + q * (1 - a2)) * math.sin(al)) < 1e-10
+    assert rel(r["eshelby_a1"], -ref["u1"] ** 2 / 2) < 1e-10 and r["F_a1"][1] == r["eshelby_a1"]
+    assert rel(r["eshelby_a2"], ref["u2"] ** 2 / 2) < 1e-10 and r["F_a2"][1] == r["eshelby_a2"]
+    # the singular moments: M_a1 = m(a1⁻) (4.111)₂ and M_a2 = m(a2⁻) − m(a2⁺) = −EI θ'(a2⁺)
+    assert rel(r["M_a1"], ref["u1"]) < 1e-10 and rel(r["M_a2"], -ref["u2"]) < 1e-10
+    # the sleeve's distributed normal force (4.108): ρ0 g sin α A1
+    assert r.get("distributed_sleeve", [0.0, 0.0]) == pytest.approx([q * math.sin(al), 0.0], abs=1e-14)
+
+
+@pytest.mark.parametrize("extra", [{}, {"weight": 2.0, "m1": 0.3}])
+def test_contact_force_and_conserved_quantity_along_the_rod(extra):
+    """n(s) from the chord multipliers against the statics n = −(P1 + q s) ĝ on arm 1, (P2 + q (ℓ − s)) ĝ
+    on arm 2, and the axial force in the sleeve from (4.112); C − ρ0 g ĝ·r is the same number along the
+    whole rod (Fig. 4.17), and C is continuous at a1 and a2 (4.111)₃."""
+    sol = oe.solve("armscale", dict(SEED, sleeve=0.3644, **extra), intervals=16, degree=8)
+    p, q, al = sol.params, sol.params["weight"], math.radians(sol.params["alpha_deg"])
+    g_hat = np.array([-math.cos(al), math.sin(al)])
+    a1, a2 = sol.free["a1"], sol.free["a2"]
+    s1, s2 = np.linspace(0, a1, 7), np.linspace(a2, 1, 7)
+    n1 = -(p["p1"] + q * s1)[:, None] * g_hat
+    n2 = (p["p2"] + q * (1 - s2))[:, None] * g_hat
+    assert np.max(np.abs(sol.contact_force(s1, "-") - n1)) < 1e-10 * p["p2"]
+    assert np.max(np.abs(sol.contact_force(s2) - n2)) < 1e-10 * p["p2"]
+    u1 = float(sol.dtheta(a1, "-")[0])
+    n_in = sol.contact_force(a1)[0]  # n(a1⁺) = (M(a1⁻)²/(2EI) + n(a1⁻)·A2) A2   (4.112)
+    assert rel(n_in[0], u1**2 / 2 + n1[-1][0]) < 1e-8 and n_in[1] == 0.0
+    s = np.concatenate([np.linspace(0, 1, 41), [a1, a2]])
+    k = sol.conserved(s)
+    assert np.ptp(k) < 1e-8 * abs(k[0])
+    for edge in (a1, a2):
+        assert abs(sol.material_force(edge, "-")[0] - sol.material_force(edge, "+")[0]) < 1e-8 * abs(k[0])
+    # and C(0) − ρ0 g ĝ·r(0) = −n(0)·r'(0) − M1²/(2EI) − ρ0 g ĝ·r(0) (4.98), with n(0) = −P1 ĝ
+    t0 = np.array([math.cos(sol.theta0), math.sin(sol.theta0)])
+    r0 = sol.position(0.0)[0]
+    assert rel(k[0], p["p1"] * g_hat @ t0 - p["m1"] ** 2 / 2 - q * g_hat @ r0) < 1e-10
+
+
+def test_reactions_balance_the_loads():
+    """Statics of the whole rod: the sleeve's reactions (pins and distributed) balance the dead loads and
+    the weight, in force and in moment about the sleeve entry."""
+    params = dict(SEED, sleeve=0.3644, weight=1.5, m1=-0.5, m2=0.3)
+    sol = oe.solve("armscale", params, intervals=16, degree=8)
+    p, q, al = sol.params, sol.params["weight"], math.radians(sol.params["alpha_deg"])
+    g_hat = np.array([-math.cos(al), math.sin(al)])
+    rx = sol.reactions()
+    f_sleeve = rx["distributed"]["sleeve"] * p["sleeve"]
+    total = rx["a1"]["force"] + rx["a2"]["force"] + f_sleeve + (p["p1"] + p["p2"] + q) * g_hat
+    assert np.max(np.abs(total)) < 1e-10 * p["p2"]
+    # moments about the entry (z components): reactions, end loads, weight (Gauss quadrature of r), end moments
+    cross = lambda r, f: r[0] * f[1] - r[1] * f[0]  # noqa: E731
+    r = sol.position([0.0, 1.0])
+    xg, wg = np.polynomial.legendre.leggauss(40)
+    a1, a2 = sol.free["a1"], sol.free["a2"]
+    weight_moment = 0.0
+    for lo, hi in ((0, a1), (a1, a2), (a2, 1)):
+        ss = lo + (hi - lo) * (xg + 1) / 2
+        weight_moment += (hi - lo) / 2 * np.sum(wg * [cross(rr, q * g_hat) for rr in sol.position(ss)])
+    m_total = (cross(sol.position(a2)[0], rx["a2"]["force"]) + cross([p["sleeve"] / 2, 0.0], f_sleeve)
+               + rx["a1"]["moment"] + rx["a2"]["moment"] + cross(r[0], p["p1"] * g_hat) + cross(r[1], p["p2"] * g_hat)
+               + weight_moment + p["m1"] + p["m2"])
+    assert abs(m_total) < 1e-9 * p["p2"]
+
+
+@pytest.mark.parametrize("edit, needle", [
+    (lambda t: t.replace('name = "a2"\nat = "sleeve.end"', 'name = "a2"\nat = "arm2.end"'), "a pin at both ends"),
+    (lambda t: t.replace('length = "pins"', 'length = "sleeve*length"'), "lies between two pins"),
+    (lambda t: t.replace('value = [0.0, 0.0]', 'value = 0.0'), "needs a position value"),
+    (lambda t: t.replace("basis = [[0.0, -1.0], [1.0, 0.0]]", "basis = [[0.0, -2.0], [1.0, 0.0]]"), "unit vectors"),
+    (lambda t: t.replace('at = "arm1.end"', 'at = "arm1.middle"'), "PHASE.start/PHASE.end"),
+])
+def test_malformed_pins_are_rejected_clearly(tmp_path, edit, needle):
+    text = (oe.scene.CATALOGUE / "armscale.toml").read_text()
+    path = tmp_path / "arm.toml"
+    path.write_text(edit(text))
+    with pytest.raises(oe.SceneError, match=needle):
+        oe.solve(oe.load(path), SEED)

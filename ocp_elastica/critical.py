@@ -73,7 +73,10 @@ def critical(
 
     def at(p: float, start: Solution) -> Solution:
         evals[0] += 1
-        return solve(sc, dict(start.params, **{param: p}), mesh=start.nlp.mesh, method="stationary", start=start)
+        # no error estimate of each solve along the way: near the critical point a zero mode can leave the
+        # shape undetermined (e.g. a rigid rotation), while λ_min is not; the crossing's own estimate follows
+        return solve(sc, dict(start.params, **{param: p}), mesh=start.nlp.mesh, method="stationary", start=start,
+                     estimate_error=False)
 
     p0, lam0 = float(values[param]), lam_of(sol)
     h = step or 0.05 * max(1.0, abs(p0))
@@ -114,12 +117,14 @@ def critical(
     best = cache[min(cache, key=lambda q: abs(q - value))]
     # error estimate: the same crossing on the coarsened mesh, from the fine result
     coarse = mesh.coarsened() if mesh.intervals > 1 else Mesh(mesh.breaks, max(1, mesh.degree - 1))
-    c0 = solve(sc, dict(best.params), mesh=coarse, method="stationary", start=best)
+    # (the companion's own error estimate is not needed: the difference of the crossings is the estimate)
+    c0 = solve(sc, dict(best.params), mesh=coarse, method="stationary", start=best, estimate_error=False)
     cc = {value: c0}
 
     def fc(p: float) -> float:
         near = min(cc, key=lambda q: abs(q - p))
-        s = solve(sc, dict(best.params, **{param: p}), mesh=coarse, method="stationary", start=cc[near])
+        s = solve(sc, dict(best.params, **{param: p}), mesh=coarse, method="stationary", start=cc[near],
+                  estimate_error=False)
         cc[p] = s
         return lam_of(s)
 

@@ -101,16 +101,30 @@ def solve(
     sols = [_certify(scene, values, nlp, x, lam, res, pv, status, method, iters, t0) for x, lam, res in candidates]
     if estimate_error:
         for sol in sols:
-            sol.error_estimate = _error_estimate(scene, values, nlp, sol)
+            disc = _error_estimate(scene, values, nlp, sol)
+            cond, moves = _roundoff_estimate(nlp, sol)
+            sol.extras["roundoff_estimate"] = cond
+            sol.extras["_moves"] = moves
+            sol.error_estimate = max(disc, cond)
         if error_tol is not None:
             good = [s for s in sols if s.error_estimate <= error_tol]
             if not good:
-                best = min(s.error_estimate for s in sols)
+                best = min(sols, key=lambda s: s.error_estimate)
+                if best.extras["roundoff_estimate"] > error_tol:
+                    stiff = ", ".join(f"{k} by {v:.3g}" for k, v in best.extras["_moves"].items())
+                    raise SolveError(
+                        f"the equilibrium is ill-conditioned: the KKT residual {best.kkt_residual:.2g} left by "
+                        f"round-off moves {stiff} (error estimate {best.error_estimate:.3g} > error_tol = "
+                        f"{error_tol:.3g}). Π is nearly flat along the free boundary, a (nearly) neutral family of "
+                        f"equilibria; a finer mesh does not help (for {_fmt_params(values)})"
+                    )
                 raise SolveError(
-                    f"error estimate {best:.3g} exceeds error_tol = {error_tol:.3g}: refine the mesh "
+                    f"error estimate {best.error_estimate:.3g} exceeds error_tol = {error_tol:.3g}: refine the mesh "
                     f"(--intervals/--degree) or raise error_tol"
                 )
             sols = good
+        for sol in sols:
+            sol.extras.pop("_moves", None)
     sol = min(sols, key=lambda s: s.energy)  # of several equilibria, the one of lowest energy
     sol.solve_time = time.perf_counter() - t0
     return sol
@@ -163,13 +177,19 @@ def _scan(nlp: NLP, values: dict, pv, points: int = 12):
         raise SolveError("the reduced-energy scan needs exactly one free boundary; give a start")
     (name, i), = nlp.free_index.items()
     lbx, ubx = nlp.bounds(values)
-    # linear in the free boundary's range, and geometric toward its lower end (thin layers)
+    # linear in the free boundary's range, and geometric toward both ends (where a phase is short, its
+    # equilibrium may sit within a boundary-layer width of the end: large loads)
     span = ubx[i] - lbx[i]
-    geometric = lbx[i] + span * np.geomspace(1e-4, 0.5 / points, 8)
-    grid = np.unique(np.concatenate([geometric, np.linspace(lbx[i], ubx[i], points + 2)[1:-1]]))
+    geometric = span * np.geomspace(1e-4, 0.5 / points, 8)
+    grid = np.unique(np.concatenate([lbx[i] + geometric, np.linspace(lbx[i], ubx[i], points + 2)[1:-1],
+                                     ubx[i] - geometric[::-1]]))
     iters = 0
     samples = []
+    # the minimization over θ starts slightly off the scene's guess: a guess that is a stationary point
+    # by symmetry (a straight rod along a load) would otherwise stay put, even where it is a saddle
     x_prev = nlp.default_start(values)
+    for sl in nlp.theta_slices.values():
+        x_prev[sl] += 1e-4
     for gam in grid:
         out = fixed_boundary_solve(nlp, values, pv, {name: gam}, x_prev)
         if out is None:
@@ -205,10 +225,34 @@ def _scan(nlp: NLP, values: dict, pv, points: int = 12):
             candidates.append((x, lam, res))
     if not candidates:
         raise NoEquilibrium(
-            f"no equilibrium with the free boundary {name} inside the rod: the reduced energy has no "
-            f"stationary point for {name} in ({lbx[i]:.3g}, {ubx[i]:.3g}) for {_fmt_params(values)}"
+            f"no equilibrium with the free boundary {name} inside the rod: the reduced energy Π({name}) = min_θ Π "
+            f"has no stationary point for {name} in ({lbx[i]:.3g}, {ubx[i]:.3g}): {_why_none(nlp, name, samples)} "
+            f"(for {_fmt_params(values)})"
         )
     return candidates, iters, f"stationary (reduced-energy scan, {len(candidates)} found)"
+
+
+def _why_none(nlp: NLP, name: str, samples: list) -> str:
+    """Why a scan found no equilibrium: the sign of dΠ/dγ over the samples, and where Π decreases to."""
+    ok = [smp for smp in samples if smp is not None]
+    failed = len(samples) - len(ok)
+    note = f"; {failed} of {len(samples)} fixed-{name} solves failed (refine the mesh?)" if failed else ""
+    if not ok:
+        return "every fixed-" + name + " solve failed" + note
+    grads = np.array([smp[1] for smp in ok])
+    phases = nlp.structure.phases
+    owner = next(ph.name for ph in phases if ph.free == name)
+    other = next((ph.name for ph in phases if ph.length == "remainder"), "the rest of the rod")
+    if np.all(grads > 0):
+        where = f"{name} → its lower bound, where the phase {owner} vanishes"
+        sign = ">"
+    elif np.all(grads < 0):
+        where = f"{name} → its upper bound, where the phase {other} vanishes"
+        sign = "<"
+    else:
+        return "dΠ/d" + name + " changes sign, but no bracket converged to an equilibrium" + note
+    return (f"dΠ/d{name} {sign} 0 at all {len(ok)} sampled points (from {grads[0]:.4g} to {grads[-1]:.4g}), "
+            f"so Π decreases monotonically toward {where}{note}")
 
 
 def fixed_boundary_solve(nlp: NLP, values: dict, pv, fixed: dict[str, float], x0, polish: bool = False):
@@ -337,41 +381,108 @@ def _certify(scene, values, nlp, x, lam, res, pv, status, method, iters, t0) -> 
 def _error_estimate(scene, values, nlp: NLP, sol: Solution) -> float:
     """Discretization error estimate of the free boundaries and end angles.
 
-    A companion stationary solve on the coarsened mesh (every other breakpoint; one
-    degree lower on a single interval) gives the difference Δ of the reported
-    quantities. With the nodal order p = 2d − 1 of Radau collocation (observed, see
-    tests/test_convergence.py), Richardson's Δ/(2^p − 1) would be the fine error in the
-    asymptotic range; the estimate is Δ/2^(p−2), about 4× that, so that it stays an upper
-    bound before the asymptotic range too. Floored at the round-off level ε·n of the solve.
+    Companion stationary solves on the coarsened mesh (every other breakpoint) and on its
+    coarsening give the differences Δ1 (fine − coarse) and Δ2 (coarse − coarser) of the
+    reported quantities. With the nodal order p = 2d − 1 of Radau collocation (observed, see
+    tests/test_convergence.py), Richardson's Δ1/(2^p − 1) is the fine error in the asymptotic
+    range. The estimate credits that order only when the observed ratio Δ2/Δ1 shows it (at least
+    2^(p−2)), and then is Δ1/2^(p−2), about 4× Richardson's, so that it stays an upper bound.
+    Otherwise, before the asymptotic range (an unresolved boundary layer), it is Δ1/(ρ − 1) with
+    the observed ratio ρ (and Δ1 when ρ < 2). On two intervals, where there is no coarser mesh to
+    check the ratio on, the order is credited unchecked. On a single interval the companion is one
+    degree lower, and Δ1 is the estimate. Floored at the round-off level ε·n of the solve.
     """
     mesh = nlp.mesh
+    pv = nlp.pvec(values)
+    ell = sol.length
+    scale = max(1.0, *(abs(v) for v in sol._ends), *(abs(v) for v in sol.free.values()))
+    floor = np.finfo(float).eps * nlp.nx * scale
     if mesh.intervals > 1:
-        coarse, ratio = mesh.coarsened(), (mesh.intervals / mesh.coarsened().intervals)
-        p = 2 * mesh.degree - 1
-        factor = max(1.0, ratio ** (p - 2))
+        coarse = mesh.coarsened()
     elif mesh.degree > 1:
-        coarse, factor = Mesh(mesh.breaks, mesh.degree - 1), 1.0
+        coarse = Mesh(mesh.breaks, mesh.degree - 1)
     else:
         return float("nan")
+    q_fine = _quantities(nlp, sol.x, sol._ends, ell)
     cnlp = get_nlp(nlp.structure, coarse)
-    pv = nlp.pvec(values)
-    # Newton from the fine solution: when its residual r0 on the coarse mesh is small, one
-    # step leaves a residual O(r0²) far below the difference estimated; else iterate.
-    xc, lc = transfer(sol, cnlp), sol.lam.copy()
-    r0, K0 = cnlp.eval_kkt(xc, lc, pv)
-    if np.max(np.abs(r0)) <= 10 * sol.kkt_residual + 1e-13:
-        pass  # an equilibrium of the coarse mesh to round-off (e.g. a straight state): nothing to correct
-    elif np.max(np.abs(r0)) < 1e-6:
-        dz = _kkt_solve(K0, -r0)
-        if dz is None:
-            return float("inf")
-        xc = xc + dz[: cnlp.nx]
+    xc = _companion_from(nlp, cnlp, sol.x, sol.lam, pv, sol.kkt_residual)
+    if xc is None:
+        return float("inf")
+    q_coarse = _quantities(cnlp, xc, cnlp.eval_ends(xc, pv)[0], ell)
+    d1 = float(np.max(np.abs(q_fine - q_coarse)))
+    if mesh.intervals == 1 or d1 <= floor:
+        return float(max(d1, floor))
+    p = 2 * mesh.degree - 1
+    ratio = mesh.intervals / coarse.intervals
+    credit = ratio ** (p - 2)
+    d2 = None
+    if coarse.intervals > 1:
+        c2 = get_nlp(nlp.structure, coarse.coarsened())
+        x2 = _companion_from(cnlp, c2, xc, sol.lam, pv, sol.kkt_residual)
+        if x2 is not None:
+            d2 = float(np.max(np.abs(q_coarse - _quantities(c2, x2, c2.eval_ends(x2, pv)[0], ell))))
+    if d2 is None:
+        est = d1 / credit  # two intervals (or a failed coarser solve): the order cannot be checked
     else:
-        xc, lc, _, res = _newton(cnlp, xc, lc, pv, maxiter=20)
-        if res > 1e-7:
-            return float("inf")
-    ell = sol.length
-    diffs = [abs(sol.x[i] - xc[cnlp.free_index[n]]) / ell for n, i in nlp.free_index.items()]
-    diffs += list(np.abs(sol._ends - cnlp.eval_ends(xc, pv)[0]))
-    scale = max(1.0, *(abs(v) for v in sol._ends), *(abs(v) for v in sol.free.values()))
-    return float(max(max(diffs) / factor, np.finfo(float).eps * nlp.nx * scale))
+        rho = d2 / d1
+        est = d1 / credit if rho >= credit else (d1 / (rho - 1) if rho >= 2 else d1)
+    return float(max(est, floor))
+
+
+def _roundoff_estimate(nlp: NLP, sol: Solution) -> tuple[float, dict[str, float]]:
+    """The error the achieved KKT residual ‖r‖∞ leaves in the reported quantities through the free
+    boundaries' rows: ‖r‖∞ |K⁻¹ e_γ| on the free boundaries (units of ℓ) and end angles, and per free
+    boundary ‖r‖∞ |(K⁻¹)_γγ| = ‖r‖∞/|d²Π/dγ²|. Small for a well-conditioned equilibrium; large where
+    Π is nearly flat in γ (a nearly neutral family of equilibria)."""
+    if not nlp.free_index:
+        return 0.0, {}
+    pv = nlp.pvec(sol.params)
+    K = nlp.kkt_matrix(sol.x, sol.lam, pv)
+    r = max(sol.kkt_residual, np.finfo(float).eps)
+    rows = list(nlp.free_index.values())
+    scale = [1 / sol.length] * len(rows)
+    for ph, first in ((nlp.structure.phases[0], True), (nlp.structure.phases[-1], False)):
+        if ph.kind == "free":
+            sl = nlp.theta_slices[ph.name]
+            rows.append(sl.start if first else sl.stop - 1)
+            scale.append(1.0)
+    E = np.zeros((K.shape[0], len(nlp.free_index)))
+    for k, i in enumerate(nlp.free_index.values()):
+        E[i, k] = 1.0
+    try:
+        Y = scipy.sparse.linalg.splu(K.tocsc()).solve(E)
+    except RuntimeError:  # singular: a neutral direction
+        return float("inf"), {name: float("inf") for name in nlp.free_index}
+    if not np.all(np.isfinite(Y)):
+        return float("inf"), {name: float("inf") for name in nlp.free_index}
+    worst = float(r * np.max(np.abs(Y[rows]) * np.array(scale)[:, None]))
+    return worst, {name: float(r * abs(Y[i, k])) / sol.length for k, (name, i) in enumerate(nlp.free_index.items())}
+
+
+def _quantities(nlp: NLP, x: np.ndarray, ends: np.ndarray, ell: float) -> np.ndarray:
+    """The quantities the error estimate compares: free boundaries (units of ℓ) and end angles."""
+    return np.concatenate([[x[i] / ell for i in nlp.free_index.values()], ends])
+
+
+def _companion_from(nlp: NLP, cnlp: NLP, x, lam, pv, res0: float) -> np.ndarray | None:
+    """The equilibrium on the mesh of `cnlp`, by Newton from (x, λ) on the mesh of `nlp`.
+
+    When the residual r0 of the transferred point is small, one step leaves a residual O(r0²)
+    far below the difference estimated; else iterate."""
+    xc = np.zeros(cnlp.nx)
+    T = transfer_matrix(nlp.mesh, cnlp.mesh)
+    for name, sl in cnlp.theta_slices.items():
+        xc[sl] = T @ x[nlp.theta_slices[name]]
+    for name, i in cnlp.free_index.items():
+        xc[i] = x[nlp.free_index[name]]
+    xc[cnlp.aux_slice] = x[nlp.aux_slice]
+    lc = np.array(lam, dtype=float)
+    r0, K0 = cnlp.eval_kkt(xc, lc, pv)
+    n0 = np.max(np.abs(r0)) if r0.size else 0.0
+    if n0 <= 10 * res0 + 1e-13:
+        return xc  # an equilibrium of the coarse mesh to round-off (e.g. a straight state)
+    if n0 < 1e-6:
+        dz = _kkt_solve(K0, -r0)
+        return None if dz is None else xc + dz[: cnlp.nx]
+    xc, lc, _, res = _newton(cnlp, xc, lc, pv, maxiter=20)
+    return xc if res <= 1e-7 else None

@@ -21,6 +21,7 @@ import sys
 from typing import Any
 
 from . import scene as scene_mod
+from .collocation import Mesh
 from .errors import SceneError, SolveError
 from .solver import solve
 
@@ -85,7 +86,7 @@ def _summary(d: dict[str, Any], outputs: tuple[str, ...] = ()) -> str:
     est = d["error_estimate"]
     lines.append(f"  KKT residual = {d['kkt_residual']:.2e}, error estimate = {est:.2e}" if est is not None else
                  f"  KKT residual = {d['kkt_residual']:.2e}, error estimate unavailable")
-    lines.append(f"  mesh: {d['mesh']['intervals']} intervals of degree {d['mesh']['degree']}")
+    lines.append(f"  mesh: {d['mesh']['intervals']} intervals of degree {d['mesh']['degree']} ({d['mesh']['breaks']})")
     st = d.get("stability")
     if st:
         stiff = ", ".join(f"d2Pi/d{k}^2 = {v:.10g}" for k, v in st["interface_stiffness"].items())
@@ -97,7 +98,7 @@ def _summary(d: dict[str, Any], outputs: tuple[str, ...] = ()) -> str:
 def cmd_solve(args) -> int:
     sc = scene_mod.load(args.scene)
     params = _parse_set(args.set or [], sc)
-    sol = solve(sc, params, intervals=args.intervals, degree=args.degree, method=args.method)
+    sol = solve(sc, params, mesh=_mesh(args), method=args.method)
     d = _clean(sol.to_dict(stability=not args.no_stability))
     if args.plot:
         from .plot import plot_solution
@@ -112,7 +113,7 @@ def cmd_critical(args) -> int:
 
     sc = scene_mod.load(args.scene)
     params = _parse_set(args.set or [], sc)
-    c = critical(sc, args.param, params, intervals=args.intervals, degree=args.degree, method=args.method,
+    c = critical(sc, args.param, params, mesh=_mesh(args), method=args.method,
                  index=args.index)
     d = _clean(c.to_dict())
     if args.json:
@@ -132,7 +133,7 @@ def cmd_weigh(args) -> int:
         raise SceneError("weigh determines p2: do not --set it")
     conv = math.radians if args.degrees else float
     out = weigh(params, conv(args.theta0), conv(args.thetal), conv(args.sigma_theta0), conv(args.sigma_thetal),
-                intervals=args.intervals, degree=args.degree)
+                mesh=_mesh(args))
     if args.json:
         print(json.dumps(_clean(out)))
     else:
@@ -148,7 +149,7 @@ def cmd_range(args) -> int:
     params = _parse_set(args.set or [], sc)
     if args.param not in sc.numeric_names():
         raise SceneError(f"--param must be a numeric parameter of {sc.name}: one of {', '.join(sc.numeric_names())}")
-    lo, hi = admissible_range(sc, args.param, params, intervals=args.intervals, degree=args.degree)
+    lo, hi = admissible_range(sc, args.param, params, mesh=_mesh(args))
     d = {"scene": sc.name, "param": args.param, "lower": {"value": lo.value, "reason": lo.reason},
          "upper": {"value": hi.value, "reason": hi.reason}}
     if args.json:
@@ -183,6 +184,16 @@ def cmd_show(args) -> int:
     return 0
 
 
+def _mesh(args) -> Mesh:
+    """The mesh the arguments ask for (validated: a clear error for a bad size or degree)."""
+    try:
+        if args.graded:
+            return Mesh.graded(args.intervals, args.degree)
+        return Mesh.uniform(args.intervals, args.degree)
+    except ValueError as exc:
+        raise SceneError(f"--intervals/--degree: {exc}") from None
+
+
 def _common(p, *, scene: bool = False, param: bool = False, method: bool = False, intervals: int = 10,
             degree: int = 6, set_help: str = "the starting parameters (repeatable)"):
     """The arguments the solving subcommands share."""
@@ -193,6 +204,8 @@ def _common(p, *, scene: bool = False, param: bool = False, method: bool = False
     p.add_argument("--set", action="append", metavar="NAME=VALUE", help=set_help)
     p.add_argument("--intervals", type=int, default=intervals, help=f"collocation intervals per phase ({intervals})")
     p.add_argument("--degree", type=int, default=degree, help=f"collocation degree 1..12 ({degree})")
+    p.add_argument("--graded", action="store_true",
+                   help="a mesh graded toward both ends of every phase (thin boundary layers, large loads)")
     if method:
         p.add_argument("--method", choices=["auto", "minimize", "stationary"], default="auto")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object")

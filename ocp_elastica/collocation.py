@@ -87,6 +87,17 @@ class Mesh:
         return _uniform(int(intervals), int(degree))
 
     @classmethod
+    def graded(cls, intervals: int, degree: int) -> Mesh:
+        """Breaks 0.5 (1 − cos(π k / N)), k = 0..N: clustered at both ends of every phase (widths
+        ~ π²/(4N²) there), for boundary layers such as those at the sleeve edges under large loads."""
+        if int(intervals) != intervals or intervals < 1:
+            raise ValueError(f"intervals must be an integer ≥ 1, got {intervals}")
+        k = np.arange(int(intervals) + 1)
+        b = 0.5 * (1 - np.cos(np.pi * k / int(intervals)))
+        b[0], b[-1] = 0.0, 1.0
+        return cls.from_breaks(b, int(degree))
+
+    @classmethod
     def from_breaks(cls, breaks, degree: int) -> Mesh:
         b = np.asarray(breaks, dtype=float)
         if b.ndim != 1 or b.size < 2 or b[0] != 0.0 or b[-1] != 1.0 or np.any(np.diff(b) <= 0):
@@ -131,6 +142,16 @@ class Mesh:
 
     def key(self) -> tuple:
         return (self.breaks, self.degree)
+
+    @property
+    def kind(self) -> str:
+        """'uniform', 'graded' (Mesh.graded) or 'custom' breaks."""
+        n = self.intervals
+        if np.allclose(self.breaks, np.linspace(0.0, 1.0, n + 1), rtol=0, atol=1e-15):
+            return "uniform"
+        if np.allclose(self.breaks, 0.5 * (1 - np.cos(np.pi * np.arange(n + 1) / n)), rtol=0, atol=1e-15):
+            return "graded"
+        return "custom"
 
 
 def interpolate(mesh: Mesh, values: np.ndarray, tau: np.ndarray, derivative: int = 0) -> np.ndarray:

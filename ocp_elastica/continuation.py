@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from .collocation import Mesh
 from .errors import Inadmissible, NoEquilibrium, SceneError, SolveError
 from .scene import Scene
 from .scene import load as load_scene
@@ -131,6 +132,7 @@ def admissible_range(
     step: float | None = None,
     intervals: int = 10,
     degree: int = 6,
+    mesh: Mesh | None = None,
 ) -> tuple[RangeEnd, RangeEnd]:
     """The interval of `param`, along the branch through `params`, where the equilibrium exists
     with every free boundary strictly inside the rod.
@@ -141,7 +143,7 @@ def admissible_range(
     front condition) by bisection on the rule; otherwise (a fold) the last converged value.
     """
     sc = load_scene(scene) if isinstance(scene, str) else scene
-    sol = start or solve(sc, params, intervals=intervals, degree=degree)
+    sol = start or solve(sc, params, intervals=intervals, degree=degree, mesh=mesh)
     if len(sol.nlp.free_index) != 1:
         raise SceneError(
             f"admissible_range follows a free boundary: scene {sc.name} has {len(sol.nlp.free_index)}, it needs one"

@@ -12,6 +12,7 @@ from conftest import rel
 from hypothesis import given, settings
 from hypothesis import strategies as hs
 from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
 
 import ocp_elastica as oe
 from ocp_elastica.solver import fixed_boundary_solve
@@ -264,3 +265,128 @@ def test_malformed_pins_are_rejected_clearly(tmp_path, edit, needle):
     path.write_text(edit(text))
     with pytest.raises(oe.SceneError, match=needle):
         oe.solve(oe.load(path), SEED)
+
+
+# -- extreme cases (issue 4, item 6) -------------------------------------------------------------------
+def _arms(phi0: float, p1: float, p2: float, al: float):
+    """Weightless pendula in φ = θ + α, independent of the toolkit: arm 1 from φ(0) = φ0, φ'(0) = 0 with
+    φ'' = p1 sin φ until φ = α (a1, φ'(a1⁻)); the jump (4.126); arm 2 from φ = α with φ'' = −p2 sin φ until
+    φ' = 0 (its length, φ(ℓ)). None when an arm does not close within the rod (too long for it)."""
+    hit = lambda s, y: y[0] - al  # noqa: E731
+    hit.terminal = True
+    r1 = solve_ivp(lambda s, y: [y[1], p1 * math.sin(y[0])], (0, 1), [phi0, 0.0], events=hit, rtol=1e-13,
+                   atol=[phi0 * 1e-14, phi0 * 1e-14 * math.sqrt(p1)], method="DOP853")
+    if not r1.t_events[0].size:
+        return None
+    a1, u1 = r1.t_events[0][0], r1.y_events[0][0][1]
+    u2 = math.sqrt(u1**2 + 2 * (p1 + p2) * math.cos(al))
+    rest = lambda s, y: y[1]  # noqa: E731
+    rest.terminal = True
+    r2 = solve_ivp(lambda s, y: [y[1], -p2 * math.sin(y[0])], (0, 2), [al, u2], events=rest, rtol=1e-13,
+                   atol=1e-14, method="DOP853")
+    if not r2.t_events[0].size:  # arm 2 swings over the top: θ'(ℓ) = 0 is not met within the rod
+        return None
+    return {"a1": a1, "u1": u1, "u2": u2, "arm2": r2.t_events[0][0], "theta0": phi0 - al,
+            "thetal": r2.y_events[0][0][0] - al}
+
+
+def shooting_equilibria(p1: float, p2: float, alpha_deg: float, sleeve: float, samples: int = 48) -> list[dict]:
+    """All pendula equilibria with 0 < φ(0) < α: roots in v of a1 + ℓ* + (ℓ − a2) − ℓ = 0, φ(0) = α e^(−v)
+    (the exponential resolves the hanging limit φ(0) → 0 of large loads)."""
+    al = math.radians(alpha_deg)
+
+    def gap(v: float) -> float:
+        r = _arms(al * math.exp(-v), p1, p2, al)
+        return 1.0 if r is None else r["a1"] + r["arm2"] + sleeve - 1
+
+    vs = np.concatenate([np.geomspace(1e-8, 1, 12), np.geomspace(1, 700, samples)[1:]])
+    gs = [gap(v) for v in vs]
+    out = []
+    for k in range(len(vs) - 1):
+        if gs[k] < 0 < gs[k + 1] or gs[k] > 0 > gs[k + 1]:
+            v = brentq(gap, vs[k], vs[k + 1], xtol=1e-14, rtol=1e-15)
+            out.append(_arms(al * math.exp(-v), p1, p2, al))
+    return out
+
+
+GRADED = oe.Mesh.graded(40, 8)  # breaks 0.5 (1 − cos(πk/40)): fine at both ends of every phase
+
+
+@pytest.mark.parametrize("params, mesh", [
+    ({"alpha_deg": 0.5}, None),  # α → 0: the upper arm buckled over
+    ({"alpha_deg": 90.0}, None),  # a horizontal sleeve
+    ({"sleeve": 0.01}, None),  # sleeve → 0
+    ({"sleeve": 1e-4}, None),
+    ({"sleeve": 0.6, "p1": 60.0, "p2": 120.0}, None),  # a long sleeve, short arms
+    ({"p1": 1e3, "p2": 2e3}, None),  # large loads: boundary layers of width ~ ℓ/√p at the sleeve
+    ({"p1": 1e4, "p2": 2e4}, GRADED),
+])
+def test_extreme_cases_against_shooting(params, mesh):
+    p = {**SEED, "sleeve": 0.3644, **params}
+    (ref,) = shooting_equilibria(p["p1"], p["p2"], p["alpha_deg"], p["sleeve"])
+    sol = oe.solve("armscale", p, intervals=16, degree=8, mesh=mesh)
+    assert rel(sol.free["a1"], ref["a1"]) < 1e-9
+    assert abs(sol.theta0 - ref["theta0"]) < 1e-9 and abs(sol.thetal - ref["thetal"]) < 1e-9
+    r = sol.to_dict()["reactions"]
+    assert rel(r["M_a1"], ref["u1"]) < 1e-9 and rel(-r["M_a2"], ref["u2"]) < 1e-9
+    assert abs(sol.outputs()["balance_residual"]) < 1e-10 * (p["p1"] + p["p2"])
+    assert sol.error_estimate < 1e-8 and sol.stability().verdict in ("stable", "unstable", "marginal")
+
+
+@pytest.mark.parametrize("p1, p2", [(20.0, 40.0), (10.0, 40.0), (0.0, 40.0)])
+def test_vertical_sleeve_closed_form(p1, p2):
+    """α = 0: arm 1 (in tension) hangs straight, θ(0) = 0, so (4.87) reads P1 + P2 cos θ(ℓ) = 0. Arm 2 is
+    a column under P2, buckled over to cos θ(ℓ) = −P1/P2: a quarter wave, ℓ − a2 = K(m)/√p2 with
+    m = sin²(θ(ℓ)/2) = (1 + P1/P2)/2. The symmetric guess θ ≡ 0 is a saddle of Π at fixed a1 here."""
+    from scipy.special import ellipk
+
+    m = (1 + p1 / p2) / 2
+    sol = oe.solve("armscale", {"p1": p1, "p2": p2, "alpha_deg": 0.0, "sleeve": 0.3644}, intervals=16, degree=8)
+    assert rel(sol.free["a2"], 1 - ellipk(m) / math.sqrt(p2)) < 1e-9
+    assert abs(sol.theta0) < 1e-12 and rel(abs(sol.thetal), 2 * math.asin(math.sqrt(m))) < 1e-9
+
+
+def test_vertical_sleeve_needs_the_heavier_load_on_top(capsys):
+    from ocp_elastica.cli import main
+
+    with pytest.raises(oe.Inadmissible, match="vertical sleeve"):
+        oe.solve("armscale", {"p1": 40.0, "p2": 20.0, "alpha_deg": 0.0})
+    assert main(["solve", "armscale", "--set", "p1=40", "--set", "p2=20", "--set", "alpha_deg=0"]) == 2
+    assert "needs P2 > P1" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("params, toward", [
+    ({"p1": 1.0, "p2": 1.0}, "upper"),  # light loads: the rod slides down through the sleeve
+    ({"sleeve": 0.9}, "upper"),  # short, nearly straight arms
+    ({"p1": 50.0, "p2": 0.5}, "upper"),
+    ({"p1": 2e3, "p2": 1e3}, "upper"),  # the heavier load pulls the rod through
+])
+def test_no_equilibrium_is_an_error_that_says_why(params, toward, capsys):
+    """The shooting finds no pendula equilibrium either; the toolkit says so, with the sign of dΠ/da1
+    over the range (which end Π decreases toward), and the CLI exits with 2."""
+    from ocp_elastica.cli import main
+
+    p = {**SEED, "sleeve": 0.3644, **params}
+    assert shooting_equilibria(p["p1"], p["p2"], p["alpha_deg"], p["sleeve"]) == []
+    with pytest.raises(oe.NoEquilibrium, match=f"decreases monotonically toward a1 → its {toward} bound"):
+        oe.solve("armscale", p)
+    args = ["solve", "armscale"] + [a for k, v in p.items() for a in ("--set", f"{k}={v}")]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "no equilibrium" in err and "Traceback" not in err
+
+
+def test_equal_large_loads_are_nearly_neutral_and_fail_their_certificate(capsys):
+    """p1 = p2 = 1e4: both arms hang straight down and (4.87) tends to P1 − P2 = 0 for every a1: Π(a1) is flat
+    to e^(−√p ℓ). The equilibrium is not determined in double precision: the round-off part of the error
+    estimate says so, and the solve fails instead of returning an a1."""
+    from ocp_elastica.cli import main
+
+    with pytest.raises(oe.SolveError, match="ill-conditioned"):
+        oe.solve("armscale", {**SEED, "p1": 1e4, "p2": 1e4}, mesh=GRADED)
+    # with the certificate waived, the sliding stiffness is indeed ~0 next to its p ~ 1e4 scale
+    sol = oe.solve("armscale", {**SEED, "p1": 1e4, "p2": 1e4}, mesh=GRADED, error_tol=None)
+    assert abs(sol.stability().interface_stiffness["a1"]) < 1e-6 and sol.stability().verdict == "marginal"
+    assert main(["solve", "armscale", "--set", "p1=1e4", "--set", "p2=1e4", "--intervals", "40", "--degree", "8",
+                 "--graded"]) == 3
+    assert "ill-conditioned" in capsys.readouterr().err

@@ -27,7 +27,7 @@ def test_solve_json_contract(capsys):
                           "--set", "m0=-3", "--json")
     assert code == 0
     assert REQUIRED <= set(d)
-    assert d["mesh"] == {"intervals": 10, "degree": 6}
+    assert d["mesh"] == {"intervals": 10, "degree": 6, "breaks": "uniform"}
     assert set(d["free"]) == {"gamma"}
     assert d["params"]["f1"] == -3.0 and d["params"]["front"] == "seed"
     # independent: (4.201)₁ closed form for θ0 and (4.203) by quadrature

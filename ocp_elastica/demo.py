@@ -16,9 +16,13 @@ from .solver import solve
 
 
 def quantity(sol: Solution, key: str) -> float:
-    """A reported quantity by name: a free boundary, theta0, end_moment, front_curvature, energy."""
+    """A reported quantity by name: a free boundary, a reaction (e.g. M_a1, eshelby_a1), theta0,
+    thetal, end_moment, front_curvature, energy."""
     if key in sol.free:
         return sol.free[key]
+    reactions = sol.to_dict().get("reactions", {})
+    if key in reactions:
+        return float(reactions[key])
     if key == "front_curvature":
         lam = [v for k, v in sol.multipliers.items() if k.startswith("link:")]
         return -lam[0]  # the link multiplier is −EI θ'(γ⁻) (dimensionless: ℓ = EI = 1)

@@ -209,7 +209,84 @@ def peel_f1_range_ends(f2: float, w: float, m0: float) -> dict[str, float]:
     return {"lower": lower, "upper": upper}
 
 
+# -- section 4.6: the elastica arm scale (weightless, no end moments) -------------------------------
+def armscale_arms(phi0: float, p1: float, p2: float, alpha: float) -> dict[str, float] | None:
+    """The two pendula of section 4.6.4 by shooting, in φ = θ + α [rad]: arm 1 from φ(0) = φ0, φ'(0) = 0
+    with φ'' = p1 sin φ (4.118) until φ = α (a1, u1 = θ'(a1⁻)); the jump u2² = u1² + 2 (p1 + p2) cos α
+    (4.126); arm 2 from φ = α, φ' = u2 with φ'' = −p2 sin φ until φ' = 0 (its length ℓ − a2, φ(ℓ)).
+    None when an arm does not close within the rod."""
+    hit = lambda s, y: y[0] - alpha  # noqa: E731
+    hit.terminal = True
+    r1 = solve_ivp(lambda s, y: [y[1], p1 * math.sin(y[0])], (0, 1), [phi0, 0.0], events=hit, rtol=1e-13,
+                   atol=[phi0 * 1e-14, phi0 * 1e-14 * math.sqrt(max(p1, 1.0))], method="DOP853")
+    if not r1.t_events[0].size:
+        return None
+    a1, u1 = float(r1.t_events[0][0]), float(r1.y_events[0][0][1])
+    u2 = math.sqrt(u1**2 + 2 * (p1 + p2) * math.cos(alpha))
+    rest = lambda s, y: y[1]  # noqa: E731
+    rest.terminal = True
+    r2 = solve_ivp(lambda s, y: [y[1], -p2 * math.sin(y[0])], (0, 2), [alpha, u2], events=rest, rtol=1e-13,
+                   atol=1e-14, method="DOP853")
+    if not r2.t_events[0].size:  # arm 2 swings over the top: θ'(ℓ) = 0 is not met within the rod
+        return None
+    return {"a1": a1, "u1": u1, "u2": u2, "arm2": float(r2.t_events[0][0]), "theta0": phi0 - alpha,
+            "thetal": float(r2.y_events[0][0][0]) - alpha}
+
+
+def armscale_equilibria(p1: float, p2: float, alpha_deg: float, sleeve: float, samples: int = 48) -> list[dict]:
+    """All pendula equilibria with 0 < φ(0) < α of the weightless arm scale without end moments: the
+    roots in v of a1 + ℓ* + (ℓ − a2) − ℓ = 0 with φ(0) = α e^(−v) (the exponential resolves the hanging
+    limit φ(0) → 0 of large loads). Each: a1, a2, θ(0), θ(ℓ), u1 = θ'(a1⁻), u2 = θ'(a2⁺)."""
+    al = math.radians(alpha_deg)
+
+    def gap(v: float) -> float:
+        r = armscale_arms(al * math.exp(-v), p1, p2, al)
+        return 1.0 if r is None else r["a1"] + r["arm2"] + sleeve - 1
+
+    vs = np.concatenate([np.geomspace(1e-8, 1, 12), np.geomspace(1, 700, samples)[1:]])
+    gs = [gap(v) for v in vs]
+    out = []
+    for k in range(len(vs) - 1):
+        if gs[k] < 0 < gs[k + 1] or gs[k] > 0 > gs[k + 1]:
+            v = brentq(gap, vs[k], vs[k + 1], xtol=1e-14, rtol=1e-15)
+            r = armscale_arms(al * math.exp(-v), p1, p2, al)
+            r["a2"] = r["a1"] + sleeve
+            out.append(r)
+    return out
+
+
+def armscale_shooting(p1: float, p2: float, alpha_deg: float, sleeve: float) -> dict[str, float]:
+    """The arm-scale equilibrium by shooting (it must be unique), with the moments at the sleeve edges
+    M_a1 = θ'(a1⁻), M_a2 = −θ'(a2⁺) and the Eshelby-like forces ∓θ'²/2 of (4.116)."""
+    found = armscale_equilibria(p1, p2, alpha_deg, sleeve)
+    if len(found) != 1:
+        raise ValueError(f"armscale_shooting: {len(found)} equilibria, not one")
+    r = dict(found[0])
+    r.update(M_a1=r["u1"], M_a2=-r["u2"], eshelby_a1=-r["u1"] ** 2 / 2, eshelby_a2=r["u2"] ** 2 / 2)
+    return r
+
+
+def armscale_single_arm(p2: float, alpha_deg: float, sleeve: float) -> dict[str, float]:
+    """p1 = 0 (4.131): θ(ℓ) + α = π/2 and ℓ − a2 = (K(1/2) − √2 F(α/2 | 2))/√p2 (parameter convention), with
+    F(φ | 2) = F(β | 1/2)/√2, sin β = √2 sin φ. (Printed as a2/ℓ; it is the loaded arm's length.)"""
+    phi = math.radians(alpha_deg) / 2
+    f2 = ellipkinc(math.asin(math.sqrt(2) * math.sin(phi)), 0.5) / math.sqrt(2)
+    arm = (ellipk(0.5) - math.sqrt(2) * f2) / math.sqrt(p2)
+    return {"a2": 1 - arm, "a1": 1 - arm - sleeve, "thetal": math.pi / 2 - math.radians(alpha_deg), "theta0": 0.0}
+
+
+def armscale_vertical(p1: float, p2: float, sleeve: float) -> dict[str, float]:
+    """α = 0: arm 1 hangs straight (θ(0) = 0) and arm 2, a column under P2, is buckled over to
+    cos θ(ℓ) = −P1/P2 (4.87): a quarter wave, ℓ − a2 = K(m)/√p2 with m = sin²(θ(ℓ)/2) = (1 + P1/P2)/2."""
+    m = (1 + p1 / p2) / 2
+    arm = float(ellipk(m)) / math.sqrt(p2)
+    return {"a2": 1 - arm, "a1": 1 - arm - sleeve, "thetal": 2 * math.asin(math.sqrt(m)), "theta0": 0.0}
+
+
 REFERENCES = {
+    "armscale_shooting": armscale_shooting,
+    "armscale_single_arm": armscale_single_arm,
+    "armscale_vertical": armscale_vertical,
     "peel_pull": peel_pull,
     "peel_clamped": peel_clamped,
     "peel_quadrature": peel_quadrature,

@@ -12,9 +12,9 @@ from conftest import rel
 from hypothesis import given, settings
 from hypothesis import strategies as hs
 from scipy.integrate import solve_ivp
-from scipy.optimize import brentq
 
 import ocp_elastica as oe
+from ocp_elastica.references import armscale_equilibria, armscale_single_arm, armscale_vertical
 from ocp_elastica.solver import fixed_boundary_solve
 
 SEED = {"p1": 20.0, "p2": 40.0, "alpha_deg": 60.0}
@@ -99,15 +99,11 @@ def test_operating_relation_4_115_property(p1, p2, alpha, sleeve, weight, m1, m2
                                                (3.43759, 80.0, 0.2)])
 def test_single_arm_closed_form_4_131_gives_the_arm_length(p2, alpha, sleeve):
     """p1 = 0: θ(ℓ) + α = 90° (4.127) and f(ω2, α) = (K(1/2) − √2 F(α/2, 2))/ω2 (4.131), with the
-    parameter convention K(m), F(φ, m). f is the length ℓ − a2 of the loaded arm, not a2/ℓ as printed."""
-    from scipy.special import ellipk, ellipkinc
-
-    phi = math.radians(alpha) / 2
-    # F(φ | m) for m = 2 > 1 by the reciprocal-parameter transformation: F(β | 1/2)/√2, sin β = √2 sin φ
-    F2 = ellipkinc(math.asin(math.sqrt(2) * math.sin(phi)), 0.5) / math.sqrt(2)
-    f = (ellipk(0.5) - math.sqrt(2) * F2) / math.sqrt(p2)
+    parameter convention K(m), F(φ, m). f is the length ℓ − a2 of the loaded arm, not a2/ℓ as printed.
+    F(φ | 2) by the reciprocal-parameter transformation F(β | 1/2)/√2, sin β = √2 sin φ (references)."""
+    ref = armscale_single_arm(p2, alpha, sleeve)
     sol = oe.solve("armscale", {"p1": 0.0, "p2": p2, "alpha_deg": alpha, "sleeve": sleeve}, intervals=16, degree=8)
-    assert rel(1 - sol.free["a2"], f) < 1e-9
+    assert rel(1 - sol.free["a2"], 1 - ref["a2"]) < 1e-9 and rel(sol.free["a1"], ref["a1"]) < 1e-9
     assert sol.thetal + math.radians(alpha) == pytest.approx(math.pi / 2, abs=1e-10)
 
 
@@ -268,47 +264,6 @@ def test_malformed_pins_are_rejected_clearly(tmp_path, edit, needle):
 
 
 # -- extreme cases (issue 4, item 6) -------------------------------------------------------------------
-def _arms(phi0: float, p1: float, p2: float, al: float):
-    """Weightless pendula in φ = θ + α, independent of the toolkit: arm 1 from φ(0) = φ0, φ'(0) = 0 with
-    φ'' = p1 sin φ until φ = α (a1, φ'(a1⁻)); the jump (4.126); arm 2 from φ = α with φ'' = −p2 sin φ until
-    φ' = 0 (its length, φ(ℓ)). None when an arm does not close within the rod (too long for it)."""
-    hit = lambda s, y: y[0] - al  # noqa: E731
-    hit.terminal = True
-    r1 = solve_ivp(lambda s, y: [y[1], p1 * math.sin(y[0])], (0, 1), [phi0, 0.0], events=hit, rtol=1e-13,
-                   atol=[phi0 * 1e-14, phi0 * 1e-14 * math.sqrt(p1)], method="DOP853")
-    if not r1.t_events[0].size:
-        return None
-    a1, u1 = r1.t_events[0][0], r1.y_events[0][0][1]
-    u2 = math.sqrt(u1**2 + 2 * (p1 + p2) * math.cos(al))
-    rest = lambda s, y: y[1]  # noqa: E731
-    rest.terminal = True
-    r2 = solve_ivp(lambda s, y: [y[1], -p2 * math.sin(y[0])], (0, 2), [al, u2], events=rest, rtol=1e-13,
-                   atol=1e-14, method="DOP853")
-    if not r2.t_events[0].size:  # arm 2 swings over the top: θ'(ℓ) = 0 is not met within the rod
-        return None
-    return {"a1": a1, "u1": u1, "u2": u2, "arm2": r2.t_events[0][0], "theta0": phi0 - al,
-            "thetal": r2.y_events[0][0][0] - al}
-
-
-def shooting_equilibria(p1: float, p2: float, alpha_deg: float, sleeve: float, samples: int = 48) -> list[dict]:
-    """All pendula equilibria with 0 < φ(0) < α: roots in v of a1 + ℓ* + (ℓ − a2) − ℓ = 0, φ(0) = α e^(−v)
-    (the exponential resolves the hanging limit φ(0) → 0 of large loads)."""
-    al = math.radians(alpha_deg)
-
-    def gap(v: float) -> float:
-        r = _arms(al * math.exp(-v), p1, p2, al)
-        return 1.0 if r is None else r["a1"] + r["arm2"] + sleeve - 1
-
-    vs = np.concatenate([np.geomspace(1e-8, 1, 12), np.geomspace(1, 700, samples)[1:]])
-    gs = [gap(v) for v in vs]
-    out = []
-    for k in range(len(vs) - 1):
-        if gs[k] < 0 < gs[k + 1] or gs[k] > 0 > gs[k + 1]:
-            v = brentq(gap, vs[k], vs[k + 1], xtol=1e-14, rtol=1e-15)
-            out.append(_arms(al * math.exp(-v), p1, p2, al))
-    return out
-
-
 GRADED = oe.Mesh.graded(40, 8)  # breaks 0.5 (1 − cos(πk/40)): fine at both ends of every phase
 
 
@@ -323,7 +278,7 @@ GRADED = oe.Mesh.graded(40, 8)  # breaks 0.5 (1 − cos(πk/40)): fine at both e
 ])
 def test_extreme_cases_against_shooting(params, mesh):
     p = {**SEED, "sleeve": 0.3644, **params}
-    (ref,) = shooting_equilibria(p["p1"], p["p2"], p["alpha_deg"], p["sleeve"])
+    (ref,) = armscale_equilibria(p["p1"], p["p2"], p["alpha_deg"], p["sleeve"])
     sol = oe.solve("armscale", p, intervals=16, degree=8, mesh=mesh)
     assert rel(sol.free["a1"], ref["a1"]) < 1e-9
     assert abs(sol.theta0 - ref["theta0"]) < 1e-9 and abs(sol.thetal - ref["thetal"]) < 1e-9
@@ -338,12 +293,10 @@ def test_vertical_sleeve_closed_form(p1, p2):
     """α = 0: arm 1 (in tension) hangs straight, θ(0) = 0, so (4.87) reads P1 + P2 cos θ(ℓ) = 0. Arm 2 is
     a column under P2, buckled over to cos θ(ℓ) = −P1/P2: a quarter wave, ℓ − a2 = K(m)/√p2 with
     m = sin²(θ(ℓ)/2) = (1 + P1/P2)/2. The symmetric guess θ ≡ 0 is a saddle of Π at fixed a1 here."""
-    from scipy.special import ellipk
-
-    m = (1 + p1 / p2) / 2
+    ref = armscale_vertical(p1, p2, 0.3644)
     sol = oe.solve("armscale", {"p1": p1, "p2": p2, "alpha_deg": 0.0, "sleeve": 0.3644}, intervals=16, degree=8)
-    assert rel(sol.free["a2"], 1 - ellipk(m) / math.sqrt(p2)) < 1e-9
-    assert abs(sol.theta0) < 1e-12 and rel(abs(sol.thetal), 2 * math.asin(math.sqrt(m))) < 1e-9
+    assert rel(sol.free["a2"], ref["a2"]) < 1e-9 and rel(sol.free["a1"], ref["a1"]) < 1e-9
+    assert abs(sol.theta0) < 1e-12 and rel(abs(sol.thetal), ref["thetal"]) < 1e-9
 
 
 def test_vertical_sleeve_needs_the_heavier_load_on_top(capsys):
@@ -367,7 +320,7 @@ def test_no_equilibrium_is_an_error_that_says_why(params, toward, capsys):
     from ocp_elastica.cli import main
 
     p = {**SEED, "sleeve": 0.3644, **params}
-    assert shooting_equilibria(p["p1"], p["p2"], p["alpha_deg"], p["sleeve"]) == []
+    assert armscale_equilibria(p["p1"], p["p2"], p["alpha_deg"], p["sleeve"]) == []
     with pytest.raises(oe.NoEquilibrium, match=f"decreases monotonically toward a1 → its {toward} bound"):
         oe.solve("armscale", p)
     args = ["solve", "armscale"] + [a for k, v in p.items() for a in ("--set", f"{k}={v}")]

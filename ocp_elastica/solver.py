@@ -389,8 +389,9 @@ def _error_estimate(scene, values, nlp: NLP, sol: Solution) -> float:
     2^(p−2)), and then is Δ1/2^(p−2), about 4× Richardson's, so that it stays an upper bound.
     Otherwise, before the asymptotic range (an unresolved boundary layer), it is Δ1/(ρ − 1) with
     the observed ratio ρ (and Δ1 when ρ < 2). On two intervals, where there is no coarser mesh to
-    check the ratio on, the order is credited unchecked. On a single interval the companion is one
-    degree lower, and Δ1 is the estimate. Floored at the round-off level ε·n of the solve.
+    check the ratio on, the order is credited unchecked. With Δ1 within 1e3 of the round-off level
+    ε·n·scale, or on a single interval (the companion one degree lower), Δ1 itself is the estimate.
+    Floored at the round-off level.
     """
     mesh = nlp.mesh
     pv = nlp.pvec(values)
@@ -410,8 +411,8 @@ def _error_estimate(scene, values, nlp: NLP, sol: Solution) -> float:
         return float("inf")
     q_coarse = _quantities(cnlp, xc, cnlp.eval_ends(xc, pv)[0], ell)
     d1 = float(np.max(np.abs(q_fine - q_coarse)))
-    if mesh.intervals == 1 or d1 <= floor:
-        return float(max(d1, floor))
+    if mesh.intervals == 1 or d1 <= 1e3 * floor:
+        return float(max(d1, floor))  # (with Δ1 at the round-off level there is no order to check)
     p = 2 * mesh.degree - 1
     ratio = mesh.intervals / coarse.intervals
     credit = ratio ** (p - 2)
@@ -437,7 +438,7 @@ def _roundoff_estimate(nlp: NLP, sol: Solution) -> tuple[float, dict[str, float]
     if not nlp.free_index:
         return 0.0, {}
     pv = nlp.pvec(sol.params)
-    K = nlp.kkt_matrix(sol.x, sol.lam, pv)
+    _, K = nlp.eval_kkt(sol.x, sol.lam, pv)  # dense up to 400 rows, else sparse
     r = max(sol.kkt_residual, np.finfo(float).eps)
     rows = list(nlp.free_index.values())
     scale = [1 / sol.length] * len(rows)
@@ -450,8 +451,8 @@ def _roundoff_estimate(nlp: NLP, sol: Solution) -> tuple[float, dict[str, float]
     for k, i in enumerate(nlp.free_index.values()):
         E[i, k] = 1.0
     try:
-        Y = scipy.sparse.linalg.splu(K.tocsc()).solve(E)
-    except RuntimeError:  # singular: a neutral direction
+        Y = np.linalg.solve(K, E) if isinstance(K, np.ndarray) else scipy.sparse.linalg.splu(K.tocsc()).solve(E)
+    except (RuntimeError, np.linalg.LinAlgError):  # singular: a neutral direction
         return float("inf"), {name: float("inf") for name in nlp.free_index}
     if not np.all(np.isfinite(Y)):
         return float("inf"), {name: float("inf") for name in nlp.free_index}

@@ -60,7 +60,9 @@ def weigh(
     if values["weight"] != 0.0:
         # secant on F(p2) = p2 − from_height(height of the equilibrium at p2)
         def F(p: float) -> tuple[float, Solution]:
-            s = solve(sc, dict(values, p2=p), start=sol, **solve_kw)
+            # warm: Newton from the previous equilibrium (arm-scale equilibria are often not minima)
+            kw = dict(solve_kw, method="stationary") if sol is not None else solve_kw
+            s = solve(sc, dict(values, p2=p), start=sol, **kw)
             return p - from_height(_height(s)), s
 
         a, (fa, sol) = p2, F(p2)

@@ -23,11 +23,10 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import time
 from pathlib import Path
 
 import numpy as np
-from scipy.integrate import solve_bvp
+from bench_common import best_time, run_bvp
 
 import ocp_elastica as oe
 from ocp_elastica import references as ref
@@ -38,15 +37,6 @@ P = {"p1": 20.0, "p2": 40.0, "alpha_deg": 60.0, "sleeve": 0.3644}
 MESHES = ((4, 4), (8, 4), (4, 6), (8, 6), (10, 6), (4, 8), (8, 8), (16, 8))
 BVP_TOLS = (1e-6, 1e-8, 1e-10, 1e-12)
 TARGET = 1e-10
-
-
-def best_time(fn, repeat: int):
-    best, out = math.inf, None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
 
 
 def reference(p: dict) -> dict:
@@ -69,17 +59,10 @@ def bvp_solve(p: dict, tol: float, start=None):
     def bc(ya, yb, q):  # θ'(0) = 0, θ(a1) = 0, θ(a2) = 0, θ'(ℓ) = 0, and the jump (4.126)
         return np.array([ya[1], yb[0], ya[2], yb[3], ya[3] ** 2 - yb[1] ** 2 - 2 * (p1 + p2) * math.cos(al)])
 
-    if start is None:
-        t = np.linspace(0, 1, 11)
-        y = np.zeros((4, t.size))
-        y[1] = y[3] = 1.0
-        q = [0.3]
-    else:
-        t, y, q = start.x, start.y, start.p
-    res = solve_bvp(fun, bc, t, y, p=q, tol=tol, max_nodes=200000)
-    if res.status != 0:
-        raise RuntimeError(res.message)
-    return res
+    t = np.linspace(0, 1, 11)
+    y = np.zeros((4, t.size))
+    y[1] = y[3] = 1.0
+    return run_bvp(fun, bc, (t, y, [0.3]), tol, start)
 
 
 def main() -> None:

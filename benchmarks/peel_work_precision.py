@@ -20,14 +20,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
-from scipy.integrate import solve_bvp
+from bench_common import best_time, run_bvp
 
 import ocp_elastica as oe
 from ocp_elastica import references as ref
@@ -41,15 +40,6 @@ CASES = {
 DEGREES = (2, 3, 4, 6, 8)
 INTERVALS = (1, 2, 4, 8, 16, 32)
 BVP_TOLS = (1e-4, 1e-6, 1e-8, 1e-10, 1e-12)
-
-
-def best_time(fn, repeat: int) -> tuple[float, object]:
-    best, out = math.inf, None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
 
 
 def error(gamma: float, theta0: float, r: dict) -> float:
@@ -76,16 +66,9 @@ def bvp_problem(p: dict):
 
 def bvp_solve(p: dict, tol: float, start=None):
     fun, bc = bvp_problem(p)
-    if start is None:
-        t = np.linspace(0, 1, 11)
-        y = np.vstack([np.zeros_like(t), np.full_like(t, -p["m0"] if p["m0"] else 1.0)])
-        q = [0.5]
-    else:
-        t, y, q = start.x, start.y, start.p
-    res = solve_bvp(fun, bc, t, y, p=q, tol=tol, max_nodes=200000)
-    if res.status != 0:
-        raise RuntimeError(res.message)
-    return res
+    t = np.linspace(0, 1, 11)
+    y = np.vstack([np.zeros_like(t), np.full_like(t, -p["m0"] if p["m0"] else 1.0)])
+    return run_bvp(fun, bc, (t, y, [0.5]), tol, start)
 
 
 FRESH = """

@@ -26,7 +26,7 @@ import math
 from pathlib import Path
 
 import numpy as np
-from bench_common import best_time, run_bvp
+from bench_common import best_time, bvp_rows, run_bvp
 
 import ocp_elastica as oe
 from ocp_elastica import references as ref
@@ -86,17 +86,8 @@ def main() -> None:
                      "error": error(sol.free["a1"], sol.theta0, sol.thetal, r), "estimate": sol.error_estimate,
                      "error_warm": error(nxt.free["a1"], nxt.theta0, nxt.thetal, r_next),
                      "t_cold": t_cold, "t_warm": t_warm, "t_warm_no_estimate": t_warm_ne})
-    for tol in BVP_TOLS:
-        try:
-            t_cold, res = best_time(lambda tol=tol: bvp_solve(P, tol), args.repeat)
-            t_warm, res2 = best_time(lambda tol=tol, res=res: bvp_solve(p_next, tol, res), args.repeat)
-        except RuntimeError as exc:
-            rows.append({"method": "solve_bvp", "tol": tol, "failed": str(exc)[:80]})
-            continue
-        rows.append({"method": "solve_bvp", "tol": tol, "nodes": len(res.x),
-                     "error": error(res.p[0], res.y[0, 0], res.y[2, -1], r),
-                     "error_warm": error(res2.p[0], res2.y[0, 0], res2.y[2, -1], r_next),
-                     "t_cold": t_cold, "t_warm": t_warm})
+    rows += bvp_rows(bvp_solve, P, p_next, BVP_TOLS, args.repeat,
+                     lambda res, warm: error(res.p[0], res.y[0, 0], res.y[2, -1], r_next if warm else r))
     tk = [x for x in rows if x["method"].startswith("toolkit") and x["error"] <= TARGET and x["error_warm"] <= TARGET]
     bv = [x for x in rows if x["method"] == "solve_bvp" and "error" in x and x["error"] <= TARGET
           and x["error_warm"] <= TARGET]

@@ -25,3 +25,19 @@ def run_bvp(fun, bc, guess, tol: float, start=None):
     if res.status != 0:
         raise RuntimeError(res.message)
     return res
+
+
+def bvp_rows(solve, p: dict, p_next: dict, tols, repeat: int, error) -> list[dict]:
+    """solve_bvp at each tolerance: cold (`solve(p, tol)`) and warm (`solve(p_next, tol, previous)`);
+    error(result, warm) is the error against the reference of p (warm: of p_next)."""
+    rows = []
+    for tol in tols:
+        try:
+            t_cold, res = best_time(lambda tol=tol: solve(p, tol), repeat)
+            t_warm, res2 = best_time(lambda tol=tol, res=res: solve(p_next, tol, res), repeat)
+        except RuntimeError as exc:
+            rows.append({"method": "solve_bvp", "tol": tol, "failed": str(exc)[:80]})
+            continue
+        rows.append({"method": "solve_bvp", "tol": tol, "nodes": len(res.x), "error": error(res, False),
+                     "error_warm": error(res2, True), "t_cold": t_cold, "t_warm": t_warm})
+    return rows

@@ -26,7 +26,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from bench_common import best_time, run_bvp
+from bench_common import best_time, bvp_rows, run_bvp
 
 import ocp_elastica as oe
 from ocp_elastica import references as ref
@@ -133,18 +133,8 @@ def main() -> None:
                 "error_warm": error(nxt.free["gamma"], nxt.theta0, r_next),
                 "t_first_inproc": t_build, "t_cold": t_cold, "t_warm": t_warm, "t_warm_no_estimate": t_warm_ne,
             })
-    for tol in BVP_TOLS:
-        try:
-            t_cold, res = best_time(lambda tol=tol: bvp_solve(p, tol), args.repeat)
-            t_warm, res2 = best_time(lambda tol=tol, res=res: bvp_solve(p_next, tol, res), args.repeat)
-        except RuntimeError as exc:
-            rows.append({"method": "solve_bvp", "tol": tol, "failed": str(exc)[:80]})
-            continue
-        rows.append({
-            "method": "solve_bvp", "tol": tol, "nodes": len(res.x),
-            "error": error(res.p[0], res.y[0, 0], r), "error_warm": error(res2.p[0], res2.y[0, 0], r_next),
-            "t_cold": t_cold, "t_warm": t_warm,
-        })
+    rows += bvp_rows(bvp_solve, p, p_next, BVP_TOLS, args.repeat,
+                     lambda res, warm: error(res.p[0], res.y[0, 0], r_next if warm else r))
 
     target = 1e-10
     ok_tk = [x for x in rows if x["method"].startswith("toolkit") and "error" in x and x["error"] <= target

@@ -12,6 +12,7 @@ from conftest import rel
 from hypothesis import given, settings
 from hypothesis import strategies as hs
 from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
 
 import ocp_elastica as oe
 from ocp_elastica.references import armscale_equilibria, armscale_single_arm, armscale_vertical
@@ -72,6 +73,45 @@ def test_two_pendula_example_is_a_maximum_of_the_reduced_energy():
     assert k < 0 and stab.verdict == "unstable" and stab.negative_eigenvalues == 1
 
 
+def reduced_energy_by_shooting(a1: float, p1: float, p2: float, alpha_deg: float, sleeve: float) -> float:
+    """Π(a1) without the toolkit: each arm is a cantilever clamped at θ = 0 at the sleeve edge with a free
+    loaded end, solved by shooting with solve_ivp (arm 1 on φ(0), arm 2 on θ'(a2⁺)). Π = bending energy
+    − P1 ĝ·r(0) − P2 ĝ·r(ℓ), with the sleeve entry at r = 0 and the exit at ℓ* A2 (weightless, no moments)."""
+    al = math.radians(alpha_deg)
+    g_hat = np.array([-math.cos(al), math.sin(al)])
+
+    def arm(sign, p, phi0, u0, length):  # y = (φ, φ', X, Y, bending energy) along the arm
+        rhs = lambda s, y: [y[1], sign * p * math.sin(y[0]), math.cos(y[0] - al), math.sin(y[0] - al),  # noqa: E731
+                            0.5 * y[1] ** 2]
+        return solve_ivp(rhs, (0, length), [phi0, u0, 0, 0, 0], rtol=1e-13, atol=1e-14, method="DOP853").y[:, -1]
+
+    phi0 = brentq(lambda f: arm(1, p1, f, 0.0, a1)[0] - al, 1e-12, al, xtol=1e-15, rtol=1e-15)
+    y1 = arm(1, p1, phi0, 0.0, a1)
+    length2 = 1 - sleeve - a1
+    u_max = math.sqrt(2 * p2 * (1 + math.cos(al)))  # the separatrix: φ(ℓ) → π
+    u2 = brentq(lambda u: arm(-1, p2, al, u, length2)[1], 1e-9, u_max * (1 - 1e-12), xtol=1e-15, rtol=1e-15)
+    y2 = arm(-1, p2, al, u2, length2)
+    r0, rl = -y1[2:4], np.array([sleeve, 0.0]) + y2[2:4]
+    return y1[4] + y2[4] - p1 * g_hat @ r0 - p2 * g_hat @ rl
+
+
+def test_seed_example_verdict_from_an_independent_reduced_energy():
+    """The verdict 'unstable in sliding' of the seed's example, against Π(a1) computed by shooting: Π at the
+    toolkit's a1 equals the toolkit's energy, dΠ/da1 → 0 there, and the Richardson second difference is
+    the sliding stiffness d²Π/da1² of the reduced Hessian (−240.339), a maximum."""
+    p = {**SEED, "sleeve": 0.3644}
+    sol = oe.solve("armscale", p, intervals=16, degree=8)
+    a = sol.free["a1"]
+    pi = {h: reduced_energy_by_shooting(a + h, **p) for h in (-2e-3, -1e-3, 0.0, 1e-3, 2e-3)}
+    assert rel(pi[0.0], sol.energy) < 1e-12
+    d1 = (8 * (pi[1e-3] - pi[-1e-3]) - (pi[2e-3] - pi[-2e-3])) / 12e-3
+    assert abs(d1) < 1e-6
+    second = {h: (pi[h] - 2 * pi[0.0] + pi[-h]) / h**2 for h in (1e-3, 2e-3)}
+    stiffness = (4 * second[1e-3] - second[2e-3]) / 3
+    k = sol.stability().interface_stiffness["a1"]
+    assert rel(k, stiffness) < 1e-6 and k < 0 and sol.stability().verdict == "unstable"
+
+
 def _balance(sol) -> float:
     """(4.115): P1 cos(θ(0) + α) + P2 cos(θ(ℓ) + α) − ρ0 g ĝ·(r(ℓ) − r(0)) − (M2² − M1²)/(2EI)."""
     p = sol.params
@@ -92,7 +132,7 @@ def test_operating_relation_4_115_property(p1, p2, alpha, sleeve, weight, m1, m2
     except oe.NoEquilibrium:
         return  # no equilibrium with the sleeve entry inside the rod for these loads
     assert abs(_balance(sol)) < 1e-9 * (1 + p1 + p2)
-    assert abs(sol.outputs()["balance_residual"]) < 1e-10 * (1 + p1 + p2)  # the scene's own certificate
+    assert abs(sol.outputs()["balance_residual"]) < 1e-10  # the scene's own certificate (loads ≤ 30)
 
 
 @pytest.mark.parametrize("p2, alpha, sleeve", [(20.0, 60.0, 0.3), (40.0, 30.0, 0.3), (5.0, 45.0, 0.4),

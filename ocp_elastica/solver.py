@@ -13,11 +13,13 @@ import time
 from typing import Any
 
 import numpy as np
+import scipy.linalg
 import scipy.optimize
 import scipy.sparse.linalg
 
 from .collocation import Mesh, transfer_matrix
 from .errors import NoEquilibrium, SolveError
+from .inertia import Singular, negatives, negatives_dense
 from .nlp import NLP, Structure, configure
 from .scene import Scene
 from .scene import load as load_scene
@@ -190,22 +192,25 @@ def _scan(nlp: NLP, values: dict, pv, points: int = 12):
     x_prev = nlp.default_start(values)
     for sl in nlp.theta_slices.values():
         x_prev[sl] += 1e-4
+    lam_prev = None
     for gam in grid:
-        out = fixed_boundary_solve(nlp, values, pv, {name: gam}, x_prev)
+        out = fixed_boundary_solve(nlp, values, pv, {name: gam}, x_prev, lam0=lam_prev)
         if out is None:
             samples.append(None)
+            lam_prev = None
             continue
-        x_prev, lam, dpi, it = out
+        x_prev, lam_prev, dpi, it = out
         iters += it
-        samples.append((gam, dpi, x_prev, lam))
+        samples.append((gam, dpi, x_prev, lam_prev))
     candidates = []
     for a, b in zip(samples[:-1], samples[1:]):
         if a is None or b is None or np.sign(a[1]) == np.sign(b[1]):
             continue
         cache: dict[float, tuple] = {}
 
-        def reduced_gradient(g: float, warm=a[2], cache=cache) -> float:
-            out = fixed_boundary_solve(nlp, values, pv, {name: g}, warm)
+        def reduced_gradient(g: float, warm=a, cache=cache) -> float:
+            near = min(cache.values(), key=lambda e: abs(e[0][i] - g)) if cache else (warm[2], warm[3])
+            out = fixed_boundary_solve(nlp, values, pv, {name: g}, near[0], lam0=near[1])
             if out is None:
                 raise SolveError(f"the fixed-{name} solve failed at {name} = {g:.6g}")
             cache[g] = out
@@ -223,6 +228,12 @@ def _scan(nlp: NLP, values: dict, pv, points: int = 12):
         iters += it
         if res <= KKT_TOL and lbx[i] < x[i] < ubx[i]:
             candidates.append((x, lam, res))
+            continue
+        # Newton on the full system can run off where Π(γ) is nearly flat (a nearly neutral equilibrium):
+        # the held solution at the root is then the equilibrium if it satisfies the full KKT system
+        res_held = kkt_residual(nlp, guess[2], guess[3], pv)
+        if res_held <= KKT_TOL:
+            candidates.append((guess[2], guess[3], res_held))
     if not candidates:
         raise NoEquilibrium(
             f"no equilibrium with the free boundary {name} inside the rod: the reduced energy Π({name}) = min_θ Π "
@@ -255,13 +266,22 @@ def _why_none(nlp: NLP, name: str, samples: list) -> str:
             f"so Π decreases monotonically toward {where}{note}")
 
 
-def fixed_boundary_solve(nlp: NLP, values: dict, pv, fixed: dict[str, float], x0, polish: bool = False):
+def fixed_boundary_solve(nlp: NLP, values: dict, pv, fixed: dict[str, float], x0, polish: bool = False,
+                         lam0=None):
     """Minimize Π over θ with the free boundaries held at `fixed`.
 
     Returns (x, λ, dΠ_red/dγ for the first fixed boundary, iterations), or None on failure.
     polish: Newton steps on the KKT system with the boundaries held, so that the reduced
     gradient (∂L/∂γ there) is accurate to round-off (for finite differences of Π(γ)).
+    lam0: the multipliers of a neighbouring fixed-γ minimum x0 (a warm start). Newton on the
+    held KKT system is tried first; its result is accepted only when it converges and the held
+    KKT matrix has exactly as many negative eigenvalues as there are constraints (a minimum of
+    the fixed-γ problem: ocp_elastica.inertia). Otherwise IPOPT.
     """
+    if lam0 is not None and not polish:
+        out = _held_newton(nlp, pv, fixed, np.array(x0, dtype=float), np.array(lam0, dtype=float))
+        if out is not None:
+            return out
     lbx, ubx = nlp.bounds(values)
     x0 = np.array(x0, dtype=float)
     for name, val in fixed.items():
@@ -285,6 +305,41 @@ def fixed_boundary_solve(nlp: NLP, values: dict, pv, fixed: dict[str, float], x0
         r, _ = nlp.eval_kkt(z[: nlp.nx], z[nlp.nx :], pv)
         x, lam, grad = z[: nlp.nx], z[nlp.nx :], float(r[j])
     return x, lam, grad, int(stats["iter_count"])
+
+
+def _held_newton(nlp: NLP, pv, fixed: dict[str, float], x: np.ndarray, lam: np.ndarray, maxiter: int = 12):
+    """Newton on the KKT system with the free boundaries held; (x, λ, ∂L/∂γ, iterations) at a
+    minimum of the fixed-γ problem (checked by the inertia of the held KKT matrix), else None."""
+    held = [nlp.free_index[n] for n in fixed]
+    for name, val in fixed.items():
+        x[nlp.free_index[name]] = val
+    keep = np.setdiff1d(np.arange(nlp.nx + nlp.ng), held)
+    z = np.concatenate([x, lam])
+    norm = np.inf
+    for it in range(1, maxiter + 1):
+        r, K = nlp.eval_kkt(z[: nlp.nx], z[nlp.nx :], pv)
+        Kk = K[np.ix_(keep, keep)] if isinstance(K, np.ndarray) else K[keep][:, keep].tocsc()
+        rk = r[keep]
+        new = float(np.max(np.abs(rk)))
+        if not np.isfinite(new) or (it > 2 and new > 0.5 * norm and new > 1e-9):
+            return None  # not converging quadratically from here: leave it to IPOPT
+        norm = new
+        if norm <= 1e-11 * max(1.0, float(np.max(np.abs(r[: nlp.nx])))) or norm <= 1e-13:
+            break
+        dz = _kkt_solve(Kk, -rk)
+        if dz is None or not np.all(np.isfinite(dz)):
+            return None
+        z[keep] += dz
+    else:
+        return None
+    try:  # the θ nodes come first in x and keep their indices in the held matrix
+        band = np.concatenate([np.arange(sl.start, sl.stop) for sl in nlp.theta_slices.values()])
+        neg = negatives_dense(Kk) if isinstance(Kk, np.ndarray) else negatives(Kk, band)
+    except (Singular, RuntimeError):
+        return None
+    if neg != nlp.ng:
+        return None  # a saddle of the fixed-γ problem: not the reduced energy's minimum
+    return z[: nlp.nx], z[nlp.nx :], float(r[held[0]]), it
 
 
 def _check_interior(nlp: NLP, values: dict, x: np.ndarray) -> None:

@@ -28,6 +28,7 @@ import scipy.sparse
 import scipy.sparse.linalg
 
 from .collocation import lagrange_basis
+from .inertia import negatives
 from .solution import Solution
 
 _GX, _GW = np.polynomial.legendre.leggauss(12)
@@ -130,20 +131,7 @@ def negative_count(sol: Solution, K, Bt, sigma: float = 0.0) -> int:
         ev = np.linalg.eigvalsh(A.toarray())
         tol = 1e-12 * max(1.0, np.max(np.abs(ev)))
         return int(np.sum(ev < -tol)) - sol.nlp.ng
-    band = _theta_nodes(sol)
-    dense = np.setdiff1d(np.arange(n), band)
-    T = A[band][:, band]
-    C = A[band][:, dense].toarray()
-    D = A[dense][:, dense].toarray()
-    # T = L D Lᵀ in its natural (banded) order with diagonal pivots only: inertia from sign(D)
-    lu = scipy.sparse.linalg.splu(T.tocsc(), permc_spec="NATURAL", diag_pivot_thresh=0.0,
-                                  options={"SymmetricMode": True})
-    if np.any(lu.perm_r != np.arange(band.size)):  # pragma: no cover - a row interchange happened
-        raise RuntimeError("inertia: pivoting in the banded LDLᵀ")
-    d = lu.U.diagonal()
-    S = D - C.T @ lu.solve(C)
-    ev_s = np.linalg.eigvalsh(0.5 * (S + S.T))
-    return int(np.sum(d < 0) + np.sum(ev_s < -1e-12 * max(1.0, np.max(np.abs(ev_s))))) - sol.nlp.ng
+    return negatives(A, _theta_nodes(sol), strict=False) - sol.nlp.ng
 
 
 def interface_stiffness(sol: Solution, K=None) -> dict[str, float]:

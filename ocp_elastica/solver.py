@@ -19,7 +19,7 @@ import scipy.sparse.linalg
 
 from .collocation import Mesh, transfer_matrix
 from .errors import NoEquilibrium, SolveError
-from .inertia import Singular, negatives, negatives_dense
+from .inertia import Singular, negatives_dense
 from .nlp import NLP, Structure, configure
 from .scene import Scene
 from .scene import load as load_scene
@@ -202,7 +202,7 @@ def _scan(nlp: NLP, values: dict, pv, points: int = 12):
         x_prev, lam_prev, dpi, it = out
         iters += it
         samples.append((gam, dpi, x_prev, lam_prev))
-    candidates = []
+    candidates, flat = [], []
     for a, b in zip(samples[:-1], samples[1:]):
         if a is None or b is None or np.sign(a[1]) == np.sign(b[1]):
             continue
@@ -210,7 +210,11 @@ def _scan(nlp: NLP, values: dict, pv, points: int = 12):
 
         def reduced_gradient(g: float, warm=a, cache=cache) -> float:
             near = min(cache.values(), key=lambda e: abs(e[0][i] - g)) if cache else (warm[2], warm[3])
+            # (polished: IPOPT's bound multiplier alone can be off by its tolerance, which decides signs
+            # where Π(γ) is flat; a warm held Newton is accurate already)
             out = fixed_boundary_solve(nlp, values, pv, {name: g}, near[0], lam0=near[1])
+            if out is not None and nlp.nx + nlp.ng > _HELD_NEWTON_MAX:
+                out = fixed_boundary_solve(nlp, values, pv, {name: g}, out[0], polish=True) or out
             if out is None:
                 raise SolveError(f"the fixed-{name} solve failed at {name} = {g:.6g}")
             cache[g] = out
@@ -219,6 +223,9 @@ def _scan(nlp: NLP, values: dict, pv, points: int = 12):
         try:
             root = scipy.optimize.brentq(reduced_gradient, a[0], b[0], xtol=1e-9 * (ubx[i] - lbx[i]), maxiter=60)
         except SolveError:
+            continue
+        except ValueError:  # re-evaluated, the bracket's ends have one sign: dΠ/dγ is at round-off level there
+            flat.append((a[0], b[0], a[1], b[1]))
             continue
         g_best = min(cache, key=lambda g: abs(g - root))
         out = cache[g_best]
@@ -234,6 +241,13 @@ def _scan(nlp: NLP, values: dict, pv, points: int = 12):
         res_held = kkt_residual(nlp, guess[2], guess[3], pv)
         if res_held <= KKT_TOL:
             candidates.append((guess[2], guess[3], res_held))
+    if not candidates and flat:
+        lo, hi, ga, gb = flat[0]
+        raise SolveError(
+            f"the equilibrium is ill-conditioned: dΠ/d{name} changes sign between {name} = {lo:.6g} and {hi:.6g} "
+            f"({ga:.3g}, {gb:.3g}) but its sign there is not reproducible: Π is flat to round-off along {name}, a "
+            f"(nearly) neutral family of equilibria; a finer mesh does not help (for {_fmt_params(values)})"
+        )
     if not candidates:
         raise NoEquilibrium(
             f"no equilibrium with the free boundary {name} inside the rod: the reduced energy Π({name}) = min_θ Π "
@@ -278,7 +292,7 @@ def fixed_boundary_solve(nlp: NLP, values: dict, pv, fixed: dict[str, float], x0
     KKT matrix has exactly as many negative eigenvalues as there are constraints (a minimum of
     the fixed-γ problem: ocp_elastica.inertia). Otherwise IPOPT.
     """
-    if lam0 is not None and not polish:
+    if lam0 is not None and not polish and nlp.nx + nlp.ng <= _HELD_NEWTON_MAX:
         out = _held_newton(nlp, pv, fixed, np.array(x0, dtype=float), np.array(lam0, dtype=float))
         if out is not None:
             return out
@@ -300,11 +314,19 @@ def fixed_boundary_solve(nlp: NLP, values: dict, pv, fixed: dict[str, float], x0
         z = np.concatenate([x, lam])
         for _ in range(4):
             r, K = nlp.eval_kkt(z[: nlp.nx], z[nlp.nx :], pv)
-            K = K if isinstance(K, np.ndarray) else K.toarray()
-            z[keep] -= np.linalg.solve(K[np.ix_(keep, keep)], r[keep])
+            Kk = K[np.ix_(keep, keep)] if isinstance(K, np.ndarray) else K[keep][:, keep].tocsc()
+            dz = _kkt_solve(Kk, -r[keep])
+            if dz is None:
+                return None
+            z[keep] += dz
         r, _ = nlp.eval_kkt(z[: nlp.nx], z[nlp.nx :], pv)
         x, lam, grad = z[: nlp.nx], z[nlp.nx :], float(r[j])
     return x, lam, grad, int(stats["iter_count"])
+
+
+# KKT size up to which a warm fixed-γ solve tries Newton first: measured faster than IPOPT below it
+# (benchmarks/armscale_work_precision.py: N d ≲ 60 per phase), slower above (IPOPT's compiled MUMPS)
+_HELD_NEWTON_MAX = 150
 
 
 def _held_newton(nlp: NLP, pv, fixed: dict[str, float], x: np.ndarray, lam: np.ndarray, maxiter: int = 12):
@@ -318,7 +340,7 @@ def _held_newton(nlp: NLP, pv, fixed: dict[str, float], x: np.ndarray, lam: np.n
     norm = np.inf
     for it in range(1, maxiter + 1):
         r, K = nlp.eval_kkt(z[: nlp.nx], z[nlp.nx :], pv)
-        Kk = K[np.ix_(keep, keep)] if isinstance(K, np.ndarray) else K[keep][:, keep].tocsc()
+        Kk = K[np.ix_(keep, keep)]
         rk = r[keep]
         new = float(np.max(np.abs(rk)))
         if not np.isfinite(new) or (it > 2 and new > 0.5 * norm and new > 1e-9):
@@ -332,10 +354,9 @@ def _held_newton(nlp: NLP, pv, fixed: dict[str, float], x: np.ndarray, lam: np.n
         z[keep] += dz
     else:
         return None
-    try:  # the θ nodes come first in x and keep their indices in the held matrix
-        band = np.concatenate([np.arange(sl.start, sl.stop) for sl in nlp.theta_slices.values()])
-        neg = negatives_dense(Kk) if isinstance(Kk, np.ndarray) else negatives(Kk, band)
-    except (Singular, RuntimeError):
+    try:
+        neg = negatives_dense(Kk)
+    except Singular:
         return None
     if neg != nlp.ng:
         return None  # a saddle of the fixed-γ problem: not the reduced energy's minimum

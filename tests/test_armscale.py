@@ -375,11 +375,23 @@ def test_equal_large_loads_are_nearly_neutral_and_fail_their_certificate(capsys)
     estimate says so, and the solve fails instead of returning an a1."""
     from ocp_elastica.cli import main
 
+    params = {**SEED, "sleeve": 0.3644, "p1": 1e4, "p2": 1e4}
     with pytest.raises(oe.SolveError, match="ill-conditioned"):
-        oe.solve("armscale", {**SEED, "p1": 1e4, "p2": 1e4}, mesh=GRADED)
-    # with the certificate waived, the sliding stiffness is indeed ~0 next to its p ~ 1e4 scale
-    sol = oe.solve("armscale", {**SEED, "p1": 1e4, "p2": 1e4}, mesh=GRADED, error_tol=None)
-    assert abs(sol.stability().interface_stiffness["a1"]) < 1e-6 and sol.stability().verdict == "marginal"
+        oe.solve("armscale", params, mesh=GRADED)
+    with pytest.raises(oe.SolveError, match="ill-conditioned"):  # not even with the certificate waived
+        oe.solve("armscale", params, mesh=GRADED, error_tol=None)
+    # the reduced gradient is indeed flat (measured ≤ 7e-12, against 410 and −87 near the ends) in the middle
+    from ocp_elastica.nlp import configure
+    from ocp_elastica.solver import get_nlp
+
+    sc = oe.load("armscale")
+    values = sc.params(params)
+    nlp = get_nlp(configure(sc, values), GRADED)
+    pv, x = nlp.pvec(values), nlp.default_start(values)
+    grads = {}
+    for a1 in (0.02, 0.3, 0.35, 0.4, 0.6):
+        x, _, grads[a1], _ = fixed_boundary_solve(nlp, values, pv, {"a1": a1}, x, polish=True)
+    assert max(abs(grads[a]) for a in (0.3, 0.35, 0.4)) < 1e-10 and min(abs(grads[0.02]), abs(grads[0.6])) > 1.0
     assert main(["solve", "armscale", "--set", "p1=1e4", "--set", "p2=1e4", "--intervals", "40", "--degree", "8",
                  "--graded"]) == 3
     assert "ill-conditioned" in capsys.readouterr().err

@@ -205,6 +205,8 @@ class NLP:
         self.pinned_index = {st.phases[i].name: offset + j for j, i in enumerate(pinned_length)}
         R = [ca.SX.sym(f"R{k}", 2) for k in range(len(st.phases) + 1)] if self.positions else []
         self.aux_slice = slice(offset, offset + len(aux) + 2 * len(R))
+        # x index of boundary k's position (X, Y) in positions mode: position_index[k], +1
+        self.position_index = [offset + len(aux) + 2 * k for k in range(len(R))]
         self.x = ca.vertcat(*blocks, *[free_syms[n] for n in self.free_names], *aux, *R)
         theta = {ph.name: self.x[self.theta_slices[ph.name]] for ph in st.phases if ph.kind == "free"}
         env.update(free_syms)

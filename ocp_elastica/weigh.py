@@ -6,7 +6,9 @@ For a weightless rod the right side is known and p2 follows in closed form. With
 height difference ĝ·(r(ℓ) − r(0)) depends on the equilibrium, that is on p2 itself: p2 is the
 fixed point of p2 ↦ (4.115) solved with the height difference of the equilibrium at p2 (secant
 iteration, warm-started solves). The uncertainty is the first-order propagation of the angle
-errors: ∂p2/∂θ(0) = p1 sin(θ(0) + α)/cos(θ(ℓ) + α), ∂p2/∂θ(ℓ) = p2 tan(θ(ℓ) + α).
+errors: ∂p2/∂θ(0) = p1 sin(θ(0) + α)/cos(θ(ℓ) + α), ∂p2/∂θ(ℓ) = p2 tan(θ(ℓ) + α), and with
+weight both divided by 1 − q (dh/dp2)/cos(θ(ℓ) + α), the fixed point's own dependence on p2 through
+the height difference h (dh/dp2 from the KKT sensitivity of the end positions).
 """
 
 from __future__ import annotations
@@ -79,6 +81,15 @@ def weigh(
         raise SceneError(f"the measured angles give p2 = {p2:.6g} ≤ 0: no weight on the arm at ξ = ℓ fits them")
     d0 = values["p1"] * math.sin(theta0 + al) / c_l
     dl = p2 * math.tan(thetal + al)
+    if sol is not None:
+        # the fixed point p2 = G(p2; θ): dp2/dθ = ∂G/∂θ / (1 − ∂G/∂p2), ∂G/∂p2 = (q/cos(θ(ℓ) + α)) dh/dp2,
+        # dh/dp2 = ĝ·d(R_ℓ − R_0)/dp2 from the KKT sensitivity of the end positions
+        dz = sensitivity(sol, "p2")["dz"]
+        i0, il = sol.nlp.position_index[0], sol.nlp.position_index[-1]
+        g_hat = np.array([-math.cos(al), math.sin(al)])
+        dh = float(g_hat @ (dz[il : il + 2] - dz[i0 : i0 + 2]))
+        amplify = 1.0 / (1.0 - values["weight"] * dh / c_l)
+        d0, dl = d0 * amplify, dl * amplify
     return {
         "p2": p2,
         "uncertainty": math.hypot(d0 * sigma_theta0, dl * sigma_thetal),

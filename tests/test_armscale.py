@@ -161,8 +161,7 @@ def test_weighing_round_trip(extra):
     h = 1e-6
     up = weigh(given, sol.theta0 + h, sol.thetal, intervals=12, degree=8)["p2"]
     dn = weigh(given, sol.theta0 - h, sol.thetal, intervals=12, degree=8)["p2"]
-    if not extra.get("weight"):
-        assert rel(out["dp2_dtheta0"], (up - dn) / (2 * h)) < 1e-6
+    assert rel(out["dp2_dtheta0"], (up - dn) / (2 * h)) < 1e-6  # with weight: through the fixed point
 
 
 def test_prediction_sensitivities_against_finite_differences():

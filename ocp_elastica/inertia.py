@@ -1,8 +1,9 @@
 """Inertia of symmetric (KKT) matrices: how many negative eigenvalues, without computing them.
 
-Dense: Bunch–Kaufman LDLᵀ (scipy.linalg.ldl) and Sylvester's law, block by block. Sparse, with
-a banded block (the θ nodes of a collocation NLP, bandwidth ~ d): an LDLᵀ of the banded block in
-its natural order with diagonal pivots, and the small dense Schur complement of the rest
+Dense: the Bunch–Kaufman factorization P A Pᵀ = L D Lᵀ (LAPACK ?sytrf) and Sylvester's law on the
+1×1 and 2×2 blocks of D; the same factorization solves linear systems (?sytrs). Sparse, with a
+banded block (the θ nodes of a collocation NLP, bandwidth ~ d): an LDLᵀ of the banded block in its
+natural order with diagonal pivots, and the small dense Schur complement of the rest
 (Haynsworth: inertia(A) = inertia(T) + inertia(A/T)).
 """
 
@@ -13,43 +14,73 @@ import scipy.linalg
 import scipy.sparse
 import scipy.sparse.linalg
 
+_LWORK: dict[int, int] = {}
+
 
 class Singular(ArithmeticError):
     """The matrix is singular to working precision: its inertia has zeros."""
 
 
+def factor(A: np.ndarray):
+    """Bunch–Kaufman factorization of a dense symmetric matrix (lower): (factor, pivots)."""
+    sytrf, sytrf_lwork = scipy.linalg.get_lapack_funcs(("sytrf", "sytrf_lwork"), (A,))
+    lwork = _LWORK.get(A.shape[0])
+    if lwork is None:  # the blocked algorithm's optimal workspace (the default one is unblocked and slow)
+        work, _ = sytrf_lwork(A.shape[0], lower=1)
+        lwork = _LWORK[A.shape[0]] = max(1, int(np.real(work)))
+    lu, piv, info = sytrf(A, lower=1, lwork=lwork)
+    if info < 0:  # pragma: no cover - an argument error
+        raise ValueError(f"sytrf: argument {-info}")
+    return lu, piv
+
+
+def solve_factored(fac, b: np.ndarray) -> np.ndarray:
+    """x with A x = b from factor(A); Singular if D has a zero pivot."""
+    lu, piv = fac
+    sytrs = scipy.linalg.get_lapack_funcs("sytrs", (lu,))
+    x, info = sytrs(lu, piv, b, lower=1)
+    if info != 0 or not np.all(np.isfinite(x)):
+        raise Singular("a pivot vanishes")
+    return x
+
+
+def negatives_factored(fac, rel_tol: float = 1e-13, strict: bool = True) -> int:
+    """Number of negative eigenvalues from factor(A). A vanishing pivot (a zero eigenvalue to working
+    precision) raises Singular when `strict`, else it counts as non-negative."""
+    lu, piv = fac
+    n = lu.shape[0]
+    diag, sub = np.diag(lu), np.concatenate([np.diag(lu, -1), [0.0]])
+    # 2×2 blocks are the rows k, k+1 with ipiv(k) = ipiv(k+1) < 0 (LAPACK, lower), paired from the top;
+    # every other row is a 1×1 block
+    two: list[int] = []
+    for k in np.flatnonzero(piv < 0):
+        if not (two and two[-1] == k - 1):  # k is not the second row of the last pair
+            two.append(int(k))
+    two = np.array(two, dtype=int)
+    one = np.setdiff1d(np.arange(n), np.concatenate([two, two + 1]))
+    a, b, c = diag[two], sub[two], diag[two + 1]
+    d1 = diag[one]
+    tol = rel_tol * max(1.0, float(np.max(np.abs(np.concatenate([diag, sub])))))
+    det, tr = a * c - b**2, a + c
+    tiny1, tiny2 = np.abs(d1) <= tol, np.abs(det) <= tol**2
+    if strict and (tiny1.any() or tiny2.any()):
+        raise Singular("a pivot vanishes")
+    neg = int(np.sum((d1 < 0) & ~tiny1))
+    neg += int(np.sum(np.where(tiny2, tr < 0, np.where(det < 0, 1, np.where(tr < 0, 2, 0)))))
+    return neg
+
+
 def negatives_dense(A: np.ndarray, rel_tol: float = 1e-13, strict: bool = True) -> int:
-    """Number of negative eigenvalues of a dense symmetric matrix. A vanishing pivot (a zero
-    eigenvalue to working precision) raises Singular when `strict`, else it counts as non-negative."""
+    """Number of negative eigenvalues of a dense symmetric matrix (see negatives_factored)."""
     if A.shape[0] == 0:
         return 0
-    _, d, _ = scipy.linalg.ldl(A)
-    n, k, neg = d.shape[0], 0, 0
-    tol = rel_tol * max(1.0, float(np.max(np.abs(d))))
-    while k < n:
-        if k + 1 < n and d[k + 1, k] != 0.0:  # a 2×2 block: one eigenvalue of each sign when det < 0
-            det = d[k, k] * d[k + 1, k + 1] - d[k + 1, k] ** 2
-            if abs(det) <= tol**2:
-                if strict:
-                    raise Singular("a 2×2 pivot block vanishes")
-                neg += int(d[k, k] + d[k + 1, k + 1] < 0)
-            else:
-                neg += 1 if det < 0 else (2 if d[k, k] + d[k + 1, k + 1] < 0 else 0)
-            k += 2
-        else:
-            if abs(d[k, k]) <= tol:
-                if strict:
-                    raise Singular("a pivot vanishes")
-            else:
-                neg += int(d[k, k] < 0)
-            k += 1
-    return neg
+    return negatives_factored(factor(np.asarray(A, dtype=float)), rel_tol, strict)
 
 
 def negatives(A, band: np.ndarray, strict: bool = True) -> int:
     """Number of negative eigenvalues of a sparse symmetric matrix whose rows/columns `band` form a
     banded block that factors without pivoting (as the θ-node block of a collocation KKT matrix).
-    `strict` as in negatives_dense, for the Schur complement."""
+    `strict` as in negatives_factored, for the Schur complement."""
     A = scipy.sparse.csc_matrix(A)
     n = A.shape[0]
     dense = np.setdiff1d(np.arange(n), band)

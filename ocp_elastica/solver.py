@@ -19,7 +19,7 @@ import scipy.sparse.linalg
 
 from .collocation import Mesh, transfer_matrix
 from .errors import NoEquilibrium, SolveError
-from .inertia import Singular, negatives_dense
+from .inertia import Singular, factor, negatives_factored, solve_factored
 from .nlp import NLP, Structure, configure
 from .scene import Scene
 from .scene import load as load_scene
@@ -170,10 +170,15 @@ def _ipopt(nlp: NLP, values: dict, x0, lam0, pv):
 def _scan(nlp: NLP, values: dict, pv, points: int = 12):
     """Stationary points of the reduced energy Π(γ) = min_θ Π(θ, γ) over one free boundary.
 
-    IPOPT minimizes over θ at fixed γ on a grid of the free boundary's range; the
-    reduced gradient dΠ/dγ is minus the bound multiplier of γ. A sign change brackets an
-    equilibrium; a few secant steps narrow it and Newton on the KKT system converges.
-    Returns all equilibria found ([(x, λ, KKT residual)], iterations, status).
+    θ is minimized at fixed γ on a grid of the free boundary's range (warm: Newton on the held
+    KKT system where it verifiably finds a minimum, else IPOPT); the reduced gradient dΠ/dγ is
+    ∂L/∂γ there. The grid is swept twice, up from the lower end and then back down, because the
+    minimizing branch at fixed γ need not be unique: each sweep follows the branch it is on, and
+    where the upward one jumps to another, the downward one, started from the upward one's last
+    solution, follows that branch back (it gives up after two failed minimizations in a row). A
+    sign change brackets an equilibrium; Brent's method narrows it and Newton on the KKT system
+    converges.
+    Returns all distinct equilibria found ([(x, λ, KKT residual)], iterations, status).
     """
     if len(nlp.free_index) != 1:
         raise SolveError("the reduced-energy scan needs exactly one free boundary; give a start")
@@ -186,23 +191,77 @@ def _scan(nlp: NLP, values: dict, pv, points: int = 12):
     grid = np.unique(np.concatenate([lbx[i] + geometric, np.linspace(lbx[i], ubx[i], points + 2)[1:-1],
                                      ubx[i] - geometric[::-1]]))
     iters = 0
-    samples = []
-    # the minimization over θ starts slightly off the scene's guess: a guess that is a stationary point
-    # by symmetry (a straight rod along a load) would otherwise stay put, even where it is a saddle
-    x_prev = nlp.default_start(values)
-    for sl in nlp.theta_slices.values():
-        x_prev[sl] += 1e-4
-    lam_prev = None
-    for gam in grid:
+    candidates, flat, forward = [], [], None
+    for sweep in (0, 1):
+        if sweep == 0:
+            samples, it = _sweep(nlp, values, pv, name, grid)
+            forward = samples
+        else:  # back down from the top of the upward sweep, along the branch it ended on
+            top = next((k for k in range(len(grid) - 1, -1, -1) if forward[k] is not None), None)
+            if top is None or top == 0:
+                break
+            down, it = _sweep(nlp, values, pv, name, grid[:top][::-1], give_up=2,
+                              start=(forward[top][2], forward[top][3]))
+            samples = down[::-1] + [forward[top]] + [None] * (len(grid) - top - 1)  # ascending in γ
+        iters += it
+        found, it, flats = _brackets(nlp, values, pv, name, samples, lbx[i], ubx[i])
+        iters += it
+        flat += flats
+        for x, lam, res in found:
+            if not any(abs(x[i] - c[0][i]) <= 1e-7 * span and np.max(np.abs(x - c[0])) <= 1e-6 for c in candidates):
+                candidates.append((x, lam, res))
+    if not candidates and flat:
+        lo, hi, ga, gb = flat[0]
+        raise SolveError(
+            f"the equilibrium is ill-conditioned: dΠ/d{name} changes sign between {name} = {lo:.6g} and {hi:.6g} "
+            f"({ga:.3g}, {gb:.3g}) but its sign there is not reproducible: Π is flat to round-off along {name}, a "
+            f"(nearly) neutral family of equilibria; a finer mesh does not help (for {_fmt_params(values)})"
+        )
+    if not candidates:
+        raise NoEquilibrium(
+            f"no equilibrium with the free boundary {name} inside the rod: the reduced energy Π({name}) = min_θ Π "
+            f"has no stationary point for {name} in ({lbx[i]:.3g}, {ubx[i]:.3g}): {_why_none(nlp, name, forward)} "
+            f"(for {_fmt_params(values)})"
+        )
+    return candidates, iters, f"stationary (reduced-energy scan, {len(candidates)} found)"
+
+
+def _sweep(nlp: NLP, values: dict, pv, name: str, order, give_up: int | None = None,
+           start: tuple | None = None) -> tuple[list, int]:
+    """Fixed-γ minimizations along `order`, each warm from the last: [(γ, dΠ/dγ, x, λ) or None].
+
+    give_up: stop after that many failed minimizations in a row (the rest is None).
+    start: (x, λ) to start from; else the scene's guess."""
+    if start is not None:
+        x_prev, lam_prev = start
+    else:
+        # slightly off the scene's guess: a guess that is a stationary point by symmetry (a straight
+        # rod along a load) would otherwise stay put, even where it is a saddle
+        x_prev, lam_prev = nlp.default_start(values), None
+        for sl in nlp.theta_slices.values():
+            x_prev[sl] += 1e-4
+    samples, iters, failed = [], 0, 0
+    for gam in order:
         out = fixed_boundary_solve(nlp, values, pv, {name: gam}, x_prev, lam0=lam_prev)
         if out is None:
             samples.append(None)
-            lam_prev = None
+            lam_prev, failed = None, failed + 1
+            if give_up is not None and failed >= give_up:
+                samples += [None] * (len(order) - len(samples))
+                break
             continue
         x_prev, lam_prev, dpi, it = out
         iters += it
+        failed = 0
         samples.append((gam, dpi, x_prev, lam_prev))
-    candidates, flat = [], []
+    return samples, iters
+
+
+def _brackets(nlp: NLP, values: dict, pv, name: str, samples: list, lo: float, hi: float):
+    """The equilibria in the sign changes of dΠ/dγ between neighbouring samples (ascending in γ):
+    ([(x, λ, KKT residual)], iterations, [brackets whose sign does not reproduce])."""
+    i = nlp.free_index[name]
+    candidates, flat, iters = [], [], 0
     for a, b in zip(samples[:-1], samples[1:]):
         if a is None or b is None or np.sign(a[1]) == np.sign(b[1]):
             continue
@@ -221,7 +280,7 @@ def _scan(nlp: NLP, values: dict, pv, points: int = 12):
             return out[2]
 
         try:
-            root = scipy.optimize.brentq(reduced_gradient, a[0], b[0], xtol=1e-9 * (ubx[i] - lbx[i]), maxiter=60)
+            root = scipy.optimize.brentq(reduced_gradient, a[0], b[0], xtol=1e-9 * (hi - lo), maxiter=60)
         except SolveError:
             continue
         except ValueError:  # re-evaluated, the bracket's ends have one sign: dΠ/dγ is at round-off level there
@@ -230,31 +289,17 @@ def _scan(nlp: NLP, values: dict, pv, points: int = 12):
         g_best = min(cache, key=lambda g: abs(g - root))
         out = cache[g_best]
         iters += sum(c[3] for c in cache.values())
-        guess = (g_best, out[2], out[0], out[1])
-        x, lam, it, res = _newton(nlp, guess[2], guess[3], pv, maxiter=40)
+        x, lam, it, res = _newton(nlp, out[0], out[1], pv, maxiter=40)
         iters += it
-        if res <= KKT_TOL and lbx[i] < x[i] < ubx[i]:
+        if res <= KKT_TOL and lo < x[i] < hi:
             candidates.append((x, lam, res))
             continue
         # Newton on the full system can run off where Π(γ) is nearly flat (a nearly neutral equilibrium):
         # the held solution at the root is then the equilibrium if it satisfies the full KKT system
-        res_held = kkt_residual(nlp, guess[2], guess[3], pv)
+        res_held = kkt_residual(nlp, out[0], out[1], pv)
         if res_held <= KKT_TOL:
-            candidates.append((guess[2], guess[3], res_held))
-    if not candidates and flat:
-        lo, hi, ga, gb = flat[0]
-        raise SolveError(
-            f"the equilibrium is ill-conditioned: dΠ/d{name} changes sign between {name} = {lo:.6g} and {hi:.6g} "
-            f"({ga:.3g}, {gb:.3g}) but its sign there is not reproducible: Π is flat to round-off along {name}, a "
-            f"(nearly) neutral family of equilibria; a finer mesh does not help (for {_fmt_params(values)})"
-        )
-    if not candidates:
-        raise NoEquilibrium(
-            f"no equilibrium with the free boundary {name} inside the rod: the reduced energy Π({name}) = min_θ Π "
-            f"has no stationary point for {name} in ({lbx[i]:.3g}, {ubx[i]:.3g}): {_why_none(nlp, name, samples)} "
-            f"(for {_fmt_params(values)})"
-        )
-    return candidates, iters, f"stationary (reduced-energy scan, {len(candidates)} found)"
+            candidates.append((out[0], out[1], res_held))
+    return candidates, iters, flat
 
 
 def _why_none(nlp: NLP, name: str, samples: list) -> str:
@@ -340,22 +385,22 @@ def _held_newton(nlp: NLP, pv, fixed: dict[str, float], x: np.ndarray, lam: np.n
     norm = np.inf
     for it in range(1, maxiter + 1):
         r, K = nlp.eval_kkt(z[: nlp.nx], z[nlp.nx :], pv)
-        Kk = K[np.ix_(keep, keep)]
         rk = r[keep]
         new = float(np.max(np.abs(rk)))
         if not np.isfinite(new) or (it > 2 and new > 0.5 * norm and new > 1e-9):
             return None  # not converging quadratically from here: leave it to IPOPT
+        fac = factor(K[np.ix_(keep, keep)])  # Bunch–Kaufman: the step, and the inertia at the end
         norm = new
         if norm <= 1e-11 * max(1.0, float(np.max(np.abs(r[: nlp.nx])))) or norm <= 1e-13:
             break
-        dz = _kkt_solve(Kk, -rk)
-        if dz is None or not np.all(np.isfinite(dz)):
+        try:
+            z[keep] -= solve_factored(fac, rk)
+        except Singular:
             return None
-        z[keep] += dz
     else:
         return None
     try:
-        neg = negatives_dense(Kk)
+        neg = negatives_factored(fac)
     except Singular:
         return None
     if neg != nlp.ng:

@@ -133,6 +133,13 @@ def test_operating_relation_4_115_property(p1, p2, alpha, sleeve, weight, m1, m2
         return  # no equilibrium with the sleeve entry inside the rod for these loads
     assert abs(_balance(sol)) < 1e-9 * (1 + p1 + p2)
     assert abs(sol.outputs()["balance_residual"]) < 1e-10  # the scene's own certificate (loads ≤ 30)
+    # and (4.116) from the multipliers, against θ'(a1⁻), θ'(a2⁺) of a shooting from the end angles
+    ref, r = shoot_arms(sol), sol.to_dict()["reactions"]
+    a1, a2, al = sol.free["a1"], sol.free["a2"], math.radians(alpha)
+    assert rel(a1, ref["a1"]) < 1e-9 and rel(a2, ref["a2"]) < 1e-9
+    assert rel(r["eshelby_a1"], -ref["u1"] ** 2 / 2) < 1e-9 and rel(r["eshelby_a2"], ref["u2"] ** 2 / 2) < 1e-9
+    assert rel(r["F_a1"][0], (p1 + weight * a1) * math.sin(al)) < 1e-10
+    assert rel(r["F_a2"][0], (p2 + weight * (1 - a2)) * math.sin(al)) < 1e-10
 
 
 @pytest.mark.parametrize("p2, alpha, sleeve", [(20.0, 60.0, 0.3), (40.0, 30.0, 0.3), (5.0, 45.0, 0.4),
@@ -192,18 +199,22 @@ def test_weigh_cli(capsys):
 
 
 def shoot_arms(sol):
-    """From the solution's end angles only: arm 1 by solve_ivp from θ(0), θ'(0) = −m1 forward until
-    θ = 0 (a1, θ'(a1⁻)); arm 2 from θ(ℓ), θ'(ℓ) = m2 backward until θ = 0 (a2, θ'(a2⁺)).
-    EI θ'' = (P1 + q s) sin(θ + α) on arm 1 and −(P2 + q (ℓ − s)) sin(θ + α) on arm 2 ((4.118), (4.102))."""
+    """From the solution's end angles only: arm 1 by solve_ivp from θ(0), θ'(0) = −m1 forward to its zeros
+    θ = 0 (a1, θ'(a1⁻)); arm 2 from θ(ℓ), θ'(ℓ) = m2 backward to its zeros (a2, θ'(a2⁺)).
+    EI θ'' = (P1 + q s) sin(θ + α) on arm 1 and −(P2 + q (ℓ − s)) sin(θ + α) on arm 2 ((4.118), (4.102)).
+    An arm's θ may cross zero more than once (an end moment bends it back): of the crossings, the one
+    nearest the solution's sleeve edge is the sleeve (the crossings are isolated, the choice discrete)."""
     p = sol.params
     al, q = math.radians(p["alpha_deg"]), p["weight"]
     hit = lambda s, y: y[0]  # noqa: E731
-    hit.terminal = True
     r1 = solve_ivp(lambda s, y: [y[1], (p["p1"] + q * s) * math.sin(y[0] + al)], (0, 1), [sol.theta0, -p["m1"]],
                    events=hit, rtol=1e-13, atol=1e-14, method="DOP853")
     r2 = solve_ivp(lambda s, y: [y[1], -(p["p2"] + q * (1 - s)) * math.sin(y[0] + al)], (1, 0),
                    [sol.thetal, p["m2"]], events=hit, rtol=1e-13, atol=1e-14, method="DOP853")
-    return {"a1": r1.t_events[0][0], "u1": r1.y_events[0][0][1], "a2": r2.t_events[0][0], "u2": r2.y_events[0][0][1]}
+    k1 = int(np.argmin(np.abs(r1.t_events[0] - sol.free["a1"])))
+    k2 = int(np.argmin(np.abs(r2.t_events[0] - sol.free["a2"])))
+    return {"a1": r1.t_events[0][k1], "u1": r1.y_events[0][k1][1], "a2": r2.t_events[0][k2],
+            "u2": r2.y_events[0][k2][1]}
 
 
 LOADS = [{}, {"weight": 2.0}, {"m1": 0.4, "m2": -0.7}, {"weight": 1.5, "m1": -0.5, "m2": 0.3},
@@ -336,6 +347,28 @@ def test_vertical_sleeve_closed_form(p1, p2):
     sol = oe.solve("armscale", {"p1": p1, "p2": p2, "alpha_deg": 0.0, "sleeve": 0.3644}, intervals=16, degree=8)
     assert rel(sol.free["a2"], ref["a2"]) < 1e-9 and rel(sol.free["a1"], ref["a1"]) < 1e-9
     assert abs(sol.theta0) < 1e-12 and rel(abs(sol.thetal), ref["thetal"]) < 1e-9
+
+
+def test_two_branches_of_the_fixed_a1_minimum_are_both_scanned():
+    """p1 ≈ p2: as a1 grows, the minimum over θ at fixed a1 jumps from one arm-2 branch to another
+    (θ'(a2⁺) changes sign). Each branch has an equilibrium; the upward sweep sees only the first
+    (a1 = 0.185, θ'(a2⁺) < 0), the downward one the second, which the shooting with θ'(a2⁺) > 0 finds
+    too and which has the lower energy, so it is the one returned."""
+    p = {"p1": 24.540081864870643, "p2": 24.622342112621826, "alpha_deg": 45.91953366252852,
+         "sleeve": 0.18574041402644248}
+    (ref,) = armscale_equilibria(p["p1"], p["p2"], p["alpha_deg"], p["sleeve"])
+    sol = oe.solve("armscale", p, intervals=12, degree=8)
+    assert "2 found" in sol.status
+    assert rel(sol.free["a1"], ref["a1"]) < 1e-9 and rel(-sol.to_dict()["reactions"]["M_a2"], ref["u2"]) < 1e-9
+    # the other, from the scan itself: an equilibrium with θ'(a2⁺) < 0 and a higher energy
+    from ocp_elastica.solver import _scan
+
+    nlp = sol.nlp
+    found, _, _ = _scan(nlp, sol.params, nlp.pvec(sol.params))
+    (x, lam, res), = [c for c in found if abs(c[0][nlp.free_index["a1"]] - sol.free["a1"]) > 1e-3]
+    link = nlp.g_names.index("link:sleeve|arm2")
+    assert res < 1e-9 and -lam[link] < 0 < ref["u2"]
+    assert float(nlp.eval_fg(x, nlp.pvec(sol.params))[0][0]) > sol.energy
 
 
 def test_vertical_sleeve_needs_the_heavier_load_on_top(capsys):

@@ -175,9 +175,10 @@ def _scan(nlp: NLP, values: dict, pv, points: int = 12):
     ∂L/∂γ there. The grid is swept twice, up from the lower end and then back down, because the
     minimizing branch at fixed γ need not be unique: each sweep follows the branch it is on, and
     where the upward one jumps to another, the downward one, started from the upward one's last
-    solution, follows that branch back (it gives up after two failed minimizations in a row). A
-    sign change brackets an equilibrium; Brent's method narrows it and Newton on the KKT system
-    converges.
+    solution, follows that branch back (it gives up after two failed minimizations in a row). The
+    second sweep is skipped when the first provably stayed on one branch (every step a verified
+    Newton continuation). A sign change brackets an equilibrium; Brent's method narrows it and
+    Newton on the KKT system converges.
     Returns all distinct equilibria found ([(x, λ, KKT residual)], iterations, status).
     """
     if len(nlp.free_index) != 1:
@@ -194,14 +195,14 @@ def _scan(nlp: NLP, values: dict, pv, points: int = 12):
     candidates, flat, forward = [], [], None
     for sweep in (0, 1):
         if sweep == 0:
-            samples, it = _sweep(nlp, values, pv, name, grid)
+            samples, it, one_branch = _sweep(nlp, values, pv, name, grid)
             forward = samples
         else:  # back down from the top of the upward sweep, along the branch it ended on
             top = next((k for k in range(len(grid) - 1, -1, -1) if forward[k] is not None), None)
-            if top is None or top == 0:
-                break
-            down, it = _sweep(nlp, values, pv, name, grid[:top][::-1], give_up=2,
-                              start=(forward[top][2], forward[top][3]))
+            if one_branch or top is None or top == 0:
+                break  # (the upward sweep never left its branch: going back down would retrace it)
+            down, it, _ = _sweep(nlp, values, pv, name, grid[:top][::-1], give_up=2,
+                                 start=(forward[top][2], forward[top][3]))
             samples = down[::-1] + [forward[top]] + [None] * (len(grid) - top - 1)  # ascending in γ
         iters += it
         found, it, flats = _brackets(nlp, values, pv, name, samples, lbx[i], ubx[i])
@@ -227,8 +228,10 @@ def _scan(nlp: NLP, values: dict, pv, points: int = 12):
 
 
 def _sweep(nlp: NLP, values: dict, pv, name: str, order, give_up: int | None = None,
-           start: tuple | None = None) -> tuple[list, int]:
-    """Fixed-γ minimizations along `order`, each warm from the last: [(γ, dΠ/dγ, x, λ) or None].
+           start: tuple | None = None) -> tuple[list, int, bool]:
+    """Fixed-γ minimizations along `order`, each warm from the last: [(γ, dΠ/dγ, x, λ) or None],
+    iterations, and whether the sweep provably stayed on one branch: every step after the first a
+    held Newton continuation accepted at a verified minimum (no IPOPT, no failure).
 
     give_up: stop after that many failed minimizations in a row (the rest is None).
     start: (x, λ) to start from; else the scene's guess."""
@@ -240,9 +243,15 @@ def _sweep(nlp: NLP, values: dict, pv, name: str, order, give_up: int | None = N
         x_prev, lam_prev = nlp.default_start(values), None
         for sl in nlp.theta_slices.values():
             x_prev[sl] += 1e-4
-    samples, iters, failed = [], 0, 0
-    for gam in order:
-        out = fixed_boundary_solve(nlp, values, pv, {name: gam}, x_prev, lam0=lam_prev)
+    samples, iters, failed, one_branch = [], 0, 0, True
+    small = nlp.nx + nlp.ng <= _HELD_NEWTON_MAX
+    for k, gam in enumerate(order):
+        out = None
+        if lam_prev is not None and small:
+            out = _held_newton(nlp, pv, {name: gam}, np.array(x_prev, dtype=float), np.array(lam_prev, dtype=float))
+        if out is None:
+            one_branch = one_branch and k == 0
+            out = fixed_boundary_solve(nlp, values, pv, {name: gam}, x_prev)
         if out is None:
             samples.append(None)
             lam_prev, failed = None, failed + 1
@@ -254,7 +263,7 @@ def _sweep(nlp: NLP, values: dict, pv, name: str, order, give_up: int | None = N
         iters += it
         failed = 0
         samples.append((gam, dpi, x_prev, lam_prev))
-    return samples, iters
+    return samples, iters, one_branch
 
 
 def _brackets(nlp: NLP, values: dict, pv, name: str, samples: list, lo: float, hi: float):

@@ -19,7 +19,7 @@ import scipy.sparse.linalg
 
 from .collocation import Mesh, transfer_matrix
 from .errors import NoEquilibrium, SolveError
-from .inertia import Singular, factor, negatives_factored, solve_factored
+from .inertia import Singular, factor, negatives, negatives_factored, solve_factored
 from .nlp import NLP, Structure, configure
 from .scene import Scene
 from .scene import load as load_scene
@@ -244,10 +244,9 @@ def _sweep(nlp: NLP, values: dict, pv, name: str, order, give_up: int | None = N
         for sl in nlp.theta_slices.values():
             x_prev[sl] += 1e-4
     samples, iters, failed, one_branch = [], 0, 0, True
-    small = nlp.nx + nlp.ng <= _HELD_NEWTON_MAX
     for k, gam in enumerate(order):
         out = None
-        if lam_prev is not None and small:
+        if lam_prev is not None:
             out = _held_newton(nlp, pv, {name: gam}, np.array(x_prev, dtype=float), np.array(lam_prev, dtype=float))
         if out is None:
             one_branch = one_branch and k == 0
@@ -278,11 +277,11 @@ def _brackets(nlp: NLP, values: dict, pv, name: str, samples: list, lo: float, h
 
         def reduced_gradient(g: float, warm=a, cache=cache) -> float:
             near = min(cache.values(), key=lambda e: abs(e[0][i] - g)) if cache else (warm[2], warm[3])
-            # (polished: IPOPT's bound multiplier alone can be off by its tolerance, which decides signs
-            # where Π(γ) is flat; a warm held Newton is accurate already)
-            out = fixed_boundary_solve(nlp, values, pv, {name: g}, near[0], lam0=near[1])
-            if out is not None and nlp.nx + nlp.ng > _HELD_NEWTON_MAX:
-                out = fixed_boundary_solve(nlp, values, pv, {name: g}, out[0], polish=True) or out
+            # a warm held Newton, else IPOPT polished by Newton (IPOPT's bound multiplier alone can be
+            # off by its tolerance, which decides signs where Π(γ) is flat)
+            out = _held_newton(nlp, pv, {name: g}, np.array(near[0], dtype=float), np.array(near[1], dtype=float))
+            if out is None:
+                out = fixed_boundary_solve(nlp, values, pv, {name: g}, near[0], polish=True)
             if out is None:
                 raise SolveError(f"the fixed-{name} solve failed at {name} = {g:.6g}")
             cache[g] = out
@@ -346,7 +345,7 @@ def fixed_boundary_solve(nlp: NLP, values: dict, pv, fixed: dict[str, float], x0
     KKT matrix has exactly as many negative eigenvalues as there are constraints (a minimum of
     the fixed-γ problem: ocp_elastica.inertia). Otherwise IPOPT.
     """
-    if lam0 is not None and not polish and nlp.nx + nlp.ng <= _HELD_NEWTON_MAX:
+    if lam0 is not None and not polish:
         out = _held_newton(nlp, pv, fixed, np.array(x0, dtype=float), np.array(lam0, dtype=float))
         if out is not None:
             return out
@@ -378,39 +377,49 @@ def fixed_boundary_solve(nlp: NLP, values: dict, pv, fixed: dict[str, float], x0
     return x, lam, grad, int(stats["iter_count"])
 
 
-# KKT size up to which a warm fixed-γ solve tries Newton first: measured faster than IPOPT below it
-# (benchmarks/armscale_work_precision.py: N d ≲ 60 per phase), slower above (IPOPT's compiled MUMPS)
-_HELD_NEWTON_MAX = 150
-
-
 def _held_newton(nlp: NLP, pv, fixed: dict[str, float], x: np.ndarray, lam: np.ndarray, maxiter: int = 12):
     """Newton on the KKT system with the free boundaries held; (x, λ, ∂L/∂γ, iterations) at a
-    minimum of the fixed-γ problem (checked by the inertia of the held KKT matrix), else None."""
+    minimum of the fixed-γ problem (checked by the inertia of the held KKT matrix), else None.
+
+    Dense systems (up to 400 rows) are factored by Bunch–Kaufman, which gives the step and the
+    inertia at once; larger ones by a sparse LU, and the inertia at the end by the banded LDLᵀ of
+    the θ block (ocp_elastica.inertia)."""
     held = [nlp.free_index[n] for n in fixed]
     for name, val in fixed.items():
         x[nlp.free_index[name]] = val
     keep = np.setdiff1d(np.arange(nlp.nx + nlp.ng), held)
     z = np.concatenate([x, lam])
-    norm = np.inf
+    norm, fac, Kk = np.inf, None, None
     for it in range(1, maxiter + 1):
         r, K = nlp.eval_kkt(z[: nlp.nx], z[nlp.nx :], pv)
         rk = r[keep]
         new = float(np.max(np.abs(rk)))
         if not np.isfinite(new) or (it > 2 and new > 0.5 * norm and new > 1e-9):
             return None  # not converging quadratically from here: leave it to IPOPT
-        fac = factor(K[np.ix_(keep, keep)])  # Bunch–Kaufman: the step, and the inertia at the end
+        dense = isinstance(K, np.ndarray)
+        Kk = K[np.ix_(keep, keep)] if dense else K[keep][:, keep].tocsc()
         norm = new
-        if norm <= 1e-11 * max(1.0, float(np.max(np.abs(r[: nlp.nx])))) or norm <= 1e-13:
+        converged = norm <= 1e-11 * max(1.0, float(np.max(np.abs(r[: nlp.nx])))) or norm <= 1e-13
+        if dense:
+            fac = factor(Kk)
+        if converged:
             break
         try:
-            z[keep] -= solve_factored(fac, rk)
-        except Singular:
+            dz = solve_factored(fac, rk) if dense else scipy.sparse.linalg.splu(Kk).solve(rk)
+        except (Singular, RuntimeError):
             return None
+        if not np.all(np.isfinite(dz)):
+            return None
+        z[keep] -= dz
     else:
         return None
     try:
-        neg = negatives_factored(fac)
-    except Singular:
+        if fac is not None and isinstance(Kk, np.ndarray):
+            neg = negatives_factored(fac)
+        else:  # the θ nodes come first in x and keep their indices in the held matrix
+            band = np.concatenate([np.arange(sl.start, sl.stop) for sl in nlp.theta_slices.values()])
+            neg = negatives(Kk, band)
+    except (Singular, RuntimeError):
         return None
     if neg != nlp.ng:
         return None  # a saddle of the fixed-γ problem: not the reduced energy's minimum

@@ -13,7 +13,6 @@ import time
 from typing import Any
 
 import numpy as np
-import scipy.linalg
 import scipy.optimize
 import scipy.sparse.linalg
 
@@ -144,13 +143,17 @@ def _start(nlp: NLP, values: dict, start: Solution | None) -> tuple[np.ndarray, 
 
 def transfer(sol: Solution, nlp: NLP) -> np.ndarray:
     """Interpolate a solution onto another mesh of the same structure."""
-    x = np.zeros(nlp.nx)
-    T = transfer_matrix(sol.nlp.mesh, nlp.mesh)
-    for name, sl in nlp.theta_slices.items():
-        x[sl] = T @ sol.x[sol.nlp.theta_slices[name]]
-    for name, i in nlp.free_index.items():
-        x[i] = sol.x[sol.nlp.free_index[name]]
-    x[nlp.aux_slice] = sol.x[sol.nlp.aux_slice]  # positions and pinned lengths: mesh independent
+    return _transfer_x(sol.nlp, sol.x, nlp)
+
+
+def _transfer_x(src: NLP, x_src: np.ndarray, dst: NLP) -> np.ndarray:
+    x = np.zeros(dst.nx)
+    T = transfer_matrix(src.mesh, dst.mesh)
+    for name, sl in dst.theta_slices.items():
+        x[sl] = T @ x_src[src.theta_slices[name]]
+    for name, i in dst.free_index.items():
+        x[i] = x_src[src.free_index[name]]
+    x[dst.aux_slice] = x_src[src.aux_slice]  # positions and pinned lengths: mesh independent
     return x
 
 
@@ -333,22 +336,13 @@ def _why_none(nlp: NLP, name: str, samples: list) -> str:
             f"so Π decreases monotonically toward {where}{note}")
 
 
-def fixed_boundary_solve(nlp: NLP, values: dict, pv, fixed: dict[str, float], x0, polish: bool = False,
-                         lam0=None):
-    """Minimize Π over θ with the free boundaries held at `fixed`.
+def fixed_boundary_solve(nlp: NLP, values: dict, pv, fixed: dict[str, float], x0, polish: bool = False):
+    """Minimize Π over θ with the free boundaries held at `fixed` (IPOPT from x0).
 
     Returns (x, λ, dΠ_red/dγ for the first fixed boundary, iterations), or None on failure.
     polish: Newton steps on the KKT system with the boundaries held, so that the reduced
     gradient (∂L/∂γ there) is accurate to round-off (for finite differences of Π(γ)).
-    lam0: the multipliers of a neighbouring fixed-γ minimum x0 (a warm start). Newton on the
-    held KKT system is tried first; its result is accepted only when it converges and the held
-    KKT matrix has exactly as many negative eigenvalues as there are constraints (a minimum of
-    the fixed-γ problem: ocp_elastica.inertia). Otherwise IPOPT.
     """
-    if lam0 is not None and not polish:
-        out = _held_newton(nlp, pv, fixed, np.array(x0, dtype=float), np.array(lam0, dtype=float))
-        if out is not None:
-            return out
     lbx, ubx = nlp.bounds(values)
     x0 = np.array(x0, dtype=float)
     for name, val in fixed.items():
@@ -609,13 +603,7 @@ def _companion_from(nlp: NLP, cnlp: NLP, x, lam, pv, res0: float) -> np.ndarray 
 
     When the residual r0 of the transferred point is small, one step leaves a residual O(r0²)
     far below the difference estimated; else iterate."""
-    xc = np.zeros(cnlp.nx)
-    T = transfer_matrix(nlp.mesh, cnlp.mesh)
-    for name, sl in cnlp.theta_slices.items():
-        xc[sl] = T @ x[nlp.theta_slices[name]]
-    for name, i in cnlp.free_index.items():
-        xc[i] = x[nlp.free_index[name]]
-    xc[cnlp.aux_slice] = x[nlp.aux_slice]
+    xc = _transfer_x(nlp, x, cnlp)
     lc = np.array(lam, dtype=float)
     r0, K0 = cnlp.eval_kkt(xc, lc, pv)
     n0 = np.max(np.abs(r0)) if r0.size else 0.0

@@ -122,7 +122,7 @@ def _balance(sol) -> float:
     return lhs - p["weight"] * g_hat @ (r[1] - r[0]) - (p["m2"] ** 2 - p["m1"] ** 2) / 2
 
 
-@settings(max_examples=12, deadline=None)
+@settings(max_examples=12, deadline=None, derandomize=True)  # reproducible in CI
 @given(p1=hs.floats(2.0, 30.0), p2=hs.floats(2.0, 30.0), alpha=hs.floats(15.0, 75.0), sleeve=hs.floats(0.1, 0.4),
        weight=hs.floats(0.0, 3.0), m1=hs.floats(-1.0, 1.0), m2=hs.floats(-1.0, 1.0))
 def test_operating_relation_4_115_property(p1, p2, alpha, sleeve, weight, m1, m2):

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 from conftest import rel
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as hs
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
@@ -123,6 +123,7 @@ def _balance(sol) -> float:
 
 
 @settings(max_examples=12, deadline=None, derandomize=True)  # reproducible in CI
+@example(p1=2.0, p2=7.0, alpha=32.0, sleeve=0.375, weight=0.0, m1=0.0625, m2=0.0)  # θ crosses 0 twice in arm 1
 @given(p1=hs.floats(2.0, 30.0), p2=hs.floats(2.0, 30.0), alpha=hs.floats(15.0, 75.0), sleeve=hs.floats(0.1, 0.4),
        weight=hs.floats(0.0, 3.0), m1=hs.floats(-1.0, 1.0), m2=hs.floats(-1.0, 1.0))
 def test_operating_relation_4_115_property(p1, p2, alpha, sleeve, weight, m1, m2):
@@ -207,10 +208,11 @@ def shoot_arms(sol):
     p = sol.params
     al, q = math.radians(p["alpha_deg"]), p["weight"]
     hit = lambda s, y: y[0]  # noqa: E731
+    # (max_step: a step must not hold two crossings, which would cancel in the sign test of the events)
     r1 = solve_ivp(lambda s, y: [y[1], (p["p1"] + q * s) * math.sin(y[0] + al)], (0, 1), [sol.theta0, -p["m1"]],
-                   events=hit, rtol=1e-13, atol=1e-14, method="DOP853")
+                   events=hit, rtol=1e-13, atol=1e-14, method="DOP853", max_step=2e-3)
     r2 = solve_ivp(lambda s, y: [y[1], -(p["p2"] + q * (1 - s)) * math.sin(y[0] + al)], (1, 0),
-                   [sol.thetal, p["m2"]], events=hit, rtol=1e-13, atol=1e-14, method="DOP853")
+                   [sol.thetal, p["m2"]], events=hit, rtol=1e-13, atol=1e-14, method="DOP853", max_step=2e-3)
     k1 = int(np.argmin(np.abs(r1.t_events[0] - sol.free["a1"])))
     k2 = int(np.argmin(np.abs(r2.t_events[0] - sol.free["a2"])))
     return {"a1": r1.t_events[0][k1], "u1": r1.y_events[0][k1][1], "a2": r2.t_events[0][k2],

@@ -402,6 +402,12 @@ class NLP:
         self.fg = ca.Function("fg", [self.x, self.p], [self.f, self.g])
 
     @cached_property
+    def theta_index(self) -> np.ndarray:
+        """x indices of all θ nodes (they come first in x; the banded block of the KKT matrix)."""
+        idx = [np.arange(sl.start, sl.stop) for sl in self.theta_slices.values()]
+        return np.concatenate(idx) if idx else np.zeros(0, dtype=int)
+
+    @cached_property
     def eval_ends(self) -> Buffered:
         """(x, p) ↦ (θ(0), θ(ℓ))."""
         return Buffered(self.ends)

@@ -295,11 +295,7 @@ class Solution:
             return -EI * k0
         other = i + 1 if side == "end" else i - 1
         a, b = (phases[i], phases[other]) if side == "end" else (phases[other], phases[i])
-        lam = self.multipliers.get(f"link:{a.name}|{b.name}")
-        if lam is None:
-            _, EI, k0 = self._fields(s, "-" if side == "end" else "+")
-            return EI * (float(self.dtheta(s, "-" if side == "end" else "+")[0]) - k0)
-        return -lam
+        return -self.multipliers[f"link:{a.name}|{b.name}"]  # a free phase is always linked to its neighbours
 
     def outputs(self) -> dict[str, float]:
         """The scene's declared outputs, evaluated on the solution. Names available to them: the

@@ -101,18 +101,18 @@ def solve(
             candidates, iters, status = _scan(nlp, values, pv)
     sols = [_certify(scene, values, nlp, x, lam, res, pv, status, method, iters, t0) for x, lam, res in candidates]
     if estimate_error:
+        moves = {}  # per solution: how far round-off moves each free boundary
         for sol in sols:
             disc = _error_estimate(scene, values, nlp, sol)
-            cond, moves = _roundoff_estimate(nlp, sol)
+            cond, moves[id(sol)] = _roundoff_estimate(nlp, sol)
             sol.extras["roundoff_estimate"] = cond
-            sol.extras["_moves"] = moves
             sol.error_estimate = max(disc, cond)
         if error_tol is not None:
             good = [s for s in sols if s.error_estimate <= error_tol]
             if not good:
                 best = min(sols, key=lambda s: s.error_estimate)
                 if best.extras["roundoff_estimate"] > error_tol:
-                    stiff = ", ".join(f"{k} by {v:.3g}" for k, v in best.extras["_moves"].items())
+                    stiff = ", ".join(f"{k} by {v:.3g}" for k, v in moves[id(best)].items())
                     raise SolveError(
                         f"the equilibrium is ill-conditioned: the KKT residual {best.kkt_residual:.2g} left by "
                         f"round-off moves {stiff} (error estimate {best.error_estimate:.3g} > error_tol = "
@@ -124,8 +124,6 @@ def solve(
                     f"(--intervals/--degree) or raise error_tol"
                 )
             sols = good
-        for sol in sols:
-            sol.extras.pop("_moves", None)
     sol = min(sols, key=lambda s: s.energy)  # of several equilibria, the one of lowest energy
     sol.solve_time = time.perf_counter() - t0
     return sol
@@ -411,8 +409,7 @@ def _held_newton(nlp: NLP, pv, fixed: dict[str, float], x: np.ndarray, lam: np.n
         if fac is not None and isinstance(Kk, np.ndarray):
             neg = negatives_factored(fac)
         else:  # the θ nodes come first in x and keep their indices in the held matrix
-            band = np.concatenate([np.arange(sl.start, sl.stop) for sl in nlp.theta_slices.values()])
-            neg = negatives(Kk, band)
+            neg = negatives(Kk, nlp.theta_index)
     except (Singular, RuntimeError):
         return None
     if neg != nlp.ng:

@@ -65,11 +65,6 @@ class Stability:
 
 
 # -- the pieces -------------------------------------------------------------------------------
-def _theta_nodes(sol: Solution) -> np.ndarray:
-    idx = [np.arange(sl.start, sl.stop) for sl in sol.nlp.theta_slices.values()]
-    return np.concatenate(idx) if idx else np.zeros(0, dtype=int)
-
-
 def mass_matrix(sol: Solution) -> scipy.sparse.csc_matrix:
     """B (nx × nx): ∫ δθ(ξ)² dξ of the physical variation, by Gauss quadrature on every interval."""
     nlp = sol.nlp
@@ -131,7 +126,7 @@ def negative_count(sol: Solution, K, Bt, sigma: float = 0.0) -> int:
         ev = np.linalg.eigvalsh(A.toarray())
         tol = 1e-12 * max(1.0, np.max(np.abs(ev)))
         return int(np.sum(ev < -tol)) - sol.nlp.ng
-    return negatives(A, _theta_nodes(sol), strict=False) - sol.nlp.ng
+    return negatives(A, sol.nlp.theta_index, strict=False) - sol.nlp.ng
 
 
 def interface_stiffness(sol: Solution, K=None) -> dict[str, float]:

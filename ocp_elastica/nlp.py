@@ -478,6 +478,7 @@ class Buffered:
     def __init__(self, fn: ca.Function, upgrade: Callable[[], ca.Function | None] | None = None):
         self.fn = fn
         self._upgrade, self._left = upgrade, UPGRADE_AFTER
+        self._job = None  # a background compile (solvers/ccode.py) whose result replaces fn once done
         self._local = threading.local()
         with SYMBOLIC:
             self.sparsity = []
@@ -503,10 +504,18 @@ class Buffered:
     def _switch(self) -> None:
         with SYMBOLIC:
             upgrade, self._upgrade = self._upgrade, None
-            fn = upgrade() if upgrade is not None else None
+            self._replace(upgrade() if upgrade is not None else None)
+
+    def _replace(self, fn: ca.Function | None) -> None:
+        with SYMBOLIC:
             same = fn is not None and all(fn.sparsity_out(i) == self.fn.sparsity_out(i) for i in range(fn.n_out()))
             if same:
                 self.fn, self._local = fn, threading.local()  # threads mid-call keep their old buffers
+
+    def adopt(self, job) -> None:
+        """Switch to job.result once the job is done (a ccode.Job: the same Function as C code, the same outputs
+        bit for bit); looked at on every call (one attribute read)."""
+        self._job = job
 
     def upgrade_now(self) -> None:
         """Switch to the faster Function now, not after UPGRADE_AFTER evaluations."""
@@ -518,6 +527,9 @@ class Buffered:
             self._left -= 1
             if self._left < 0:
                 self._switch()
+        if self._job is not None and self._job.done:
+            job, self._job = self._job, None
+            self._replace(job.result)
         try:
             _, evaluate, dst_args, res = self._local.buffers
         except AttributeError:

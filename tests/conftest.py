@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
@@ -19,3 +21,9 @@ def seed_493():
 
 F1_493 = [-2.0, -3.0, -4.0, -5.0, -5.9]
 HALF_PI = np.pi / 2
+
+
+# Background compiles of long warm sequences (solvers/ccode.py) change no answer (tests/unit/test_ccode.py checks
+# the C code against the virtual machine bit for bit, with background compiles switched on there): off for the
+# rest of the suite, so that it starts no compiler processes beside the tests on CI's two cores.
+os.environ.setdefault("OCP_ELASTICA_COMPILE", "never")

@@ -22,16 +22,11 @@ point is solved cold: one cold solve per grid.
 
 from __future__ import annotations
 
-import hashlib
 import math
-import os
-import subprocess
-import tempfile
 import threading
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -77,28 +72,11 @@ _MODE = threading.local()  # whether this thread's solve_batch evaluates compile
 
 
 def _compiled(fn):
-    """`fn` as C code compiled by the system's C compiler ($CC, else cc; -O2), loaded as a CasADi external;
-    the shared object is kept in $OCP_ELASTICA_CACHE (default ~/.cache/ocp-elastica), named by the hash
-    of its code, so a structure is compiled once per machine. None when no compiler works."""
-    import casadi as ca
+    """`fn` as C code, compiled now or found in the per-machine cache (solvers/ccode.py); None when no compiler
+    works."""
+    from .ccode import compiled
 
-    cg = ca.CodeGenerator(f"{fn.name()}.c", {"with_header": False})
-    cg.add(fn)
-    code = cg.dump()
-    root = Path(os.environ.get("OCP_ELASTICA_CACHE", Path.home() / ".cache" / "ocp-elastica"))
-    so = root / f"{fn.name()}_{hashlib.sha256(code.encode()).hexdigest()[:20]}.so"
-    if not so.exists():
-        root.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=root) as tmp:
-            src, out = Path(tmp) / f"{fn.name()}.c", Path(tmp) / so.name
-            src.write_text(code)
-            cmd = [os.environ.get("CC", "cc"), "-O2", "-fPIC", "-shared", str(src), "-o", str(out)]
-            try:
-                subprocess.run(cmd, check=True, capture_output=True, timeout=600)
-            except (OSError, subprocess.SubprocessError):
-                return None
-            os.replace(out, so)  # atomic: concurrent compilers of the same code agree
-    return ca.external(fn.name(), str(so))
+    return compiled(fn)
 
 
 def _kkt_dense(nlp: NLP):

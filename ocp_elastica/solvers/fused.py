@@ -37,6 +37,7 @@ import numpy as np
 
 from ..errors import NoEquilibrium
 from ..nlp import NLP, SYMBOLIC, Buffered
+from . import ccode
 from .ipopt import _check_interior
 from .newton import KKT_TOL, _remember
 
@@ -47,6 +48,9 @@ MAX_STEPS = 6  # steps beyond which a re-solve is left to the lean path
 SOLVER = "qr"
 CSE_AFTER = 2000  # warm re-solves of an NLP from which its fused Function is rebuilt on CSE'd SX (_sx_kkt;
 # measured: 4 % (peel) to 12 % (arm scale) off the call, for a rebuild of ~0.1-0.3 s)
+COMPILE_AFTER = 200  # warm re-solves of an NLP from which its fused Function is compiled to C in the background
+# (solvers/ccode.py: the same bits; adopted when ready; the ~12-35 ms of code generation and the compiler's
+# 1-2.5 s on the other core pay for themselves over a few hundred more re-solves)
 CSE_MAX = 100  # KKT rows up to which it is (the CSE's build grows faster than the evaluation it saves)
 DECLINES = 4  # consecutive re-solves the fused route hands to the lean path before it pauses ...
 PAUSE = 32  # ... for this many re-solves of the NLP (a scene the route never certifies costs little)
@@ -246,8 +250,6 @@ def build(k, steps: int, csteps: int, estimate: bool, cse: bool = False) -> Buff
     its flag), the estimate's scale, whether z is finite."""
     import casadi as ca
 
-    from .batch import _compiled
-
     nlp = k.nlp
     with SYMBOLIC:
         X, L, P = ca.MX.sym("x", k.nx), ca.MX.sym("lam", nlp.ng), ca.MX.sym("p", nlp.p.shape[0])
@@ -267,8 +269,9 @@ def build(k, steps: int, csteps: int, estimate: bool, cse: bool = False) -> Buff
         parts = [ca.densify(ca.vec(o)) for o in parts]
         fn = ca.Function(f"fused_warm_{steps}_{csteps}{'_cse' if cse else ''}", [X, L, P], [ca.vertcat(*parts)])
         if k.compiled:
-            fn = _compiled(fn) or fn
+            fn = ccode.compiled(fn) or fn
         buffered = Buffered(fn)
+    buffered.asked = k.compiled  # (a background compile asked for: C code already)
     ends = np.cumsum([0] + [o.numel() for o in parts])
     buffered.slices = {name: slice(a, b) for name, a, b in zip(_OUT, ends[:-1], ends[1:])}
     buffered.kept = int(ends[_KEPT])
@@ -286,7 +289,8 @@ def function(k, estimate: bool) -> Buffered:
     up to CSE_MAX KKT rows, on the virtual machine (compiled: not rebuilt)."""
     table = k.__dict__.setdefault("_fused", {})
     steps, csteps = _steps(k)
-    cse = not k.compiled and k.solves >= CSE_AFTER and k.n <= CSE_MAX  # (C code: the compiler's own CSE)
+    cse = not k.compiled and k.solves >= CSE_AFTER and k.n <= CSE_MAX and not ccode.usable()  # (C code: the
+    # compiler's own CSE)
     key = (steps, csteps if estimate else 0, estimate, cse)
     fn = table.get(key)
     if fn is None:
@@ -294,6 +298,9 @@ def function(k, estimate: bool) -> Buffered:
             fn = table.get(key)
             if fn is None:
                 fn = table[key] = build(k, *key)
+    if not fn.asked and k.solves >= COMPILE_AFTER:
+        fn.asked = True
+        ccode.adopt(fn, ccode.background(fn.fn))
     return fn
 
 

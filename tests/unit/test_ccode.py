@@ -1,0 +1,146 @@
+"""C code of the fused warm kernels (solvers/ccode.py): the compiled Function's outputs are the virtual machine's
+bit for bit, a background compile is adopted without changing any answer, and where it cannot run (no
+compiler, OCP_ELASTICA_COMPILE=never) everything stays on the virtual machine.
+
+The equality is exact (np.array_equal): the generated C performs the SX algorithm's operations in the virtual
+machine's order (-ffp-contract=off). The re-solves are also checked against independent references: the peel
+front by the quadrature (4.203), the arm scale by shooting.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+
+import numpy as np
+import pytest
+
+import ocp_elastica as oe
+from ocp_elastica.solvers import ccode, fused, warm
+from ocp_elastica.solvers.linalg import clear_memo
+from ocp_elastica.validation.references import armscale_shooting, peel_quadrature
+
+HAS_CC = shutil.which(os.environ.get("CC", "cc")) is not None
+PEEL = {"f1": -3.0, "f2": -1.0, "w": 6.0, "m0": -3.0}
+ARM = {"p1": 20.0, "p2": 40.0, "alpha_deg": 60.0, "sleeve": 0.3644}
+
+
+@pytest.fixture
+def cache(monkeypatch, tmp_path):
+    """A fresh per-machine cache, background compiles on, no earlier failure remembered."""
+    monkeypatch.setenv("OCP_ELASTICA_CACHE", str(tmp_path))
+    monkeypatch.setenv("OCP_ELASTICA_COMPILE", "background")
+    monkeypatch.setattr(ccode, "_BROKEN", [])
+    return tmp_path
+
+
+def _inputs(sol, values: dict, key: str, count: int, seed: int):
+    """(x0, λ0, p) triples around sol: the start moved by up to ~1e-3 relative, the parameter `key` by ~1e-2
+    (what a warm re-solve's fused call sees)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(count):
+        x0 = sol.x * (1 + 1e-3 * rng.standard_normal(sol.x.size))
+        lam0 = sol.lam * (1 + 1e-3 * rng.standard_normal(sol.lam.size))
+        q = dict(values, **{key: values[key] * (1 + 1e-2 * rng.standard_normal())})
+        out.append((x0, lam0, sol.nlp.pvec(dict(sol.params, **q))))
+    return out
+
+
+def _bitwise(scene: str, params: dict, key: str, mesh: tuple[int, int]) -> None:
+    sol = oe.solve(scene, params, intervals=mesh[0], degree=mesh[1], error_tol=None)
+    k = warm.kernel(sol.nlp)
+    vm = fused.build(k, fused.STEPS, fused.STEPS, True)
+    c = ccode.compiled(vm.fn)
+    assert c is not None and c.class_name() == "External"
+    for x0, lam0, pv in _inputs(sol, params, key, 12, 1):
+        a = np.asarray(vm.fn(x0, lam0, pv)).ravel()
+        b = np.asarray(c(x0, lam0, pv)).ravel()
+        assert np.array_equal(a, b, equal_nan=True)
+
+
+@pytest.mark.skipif(not HAS_CC, reason="no C compiler")
+def test_compiled_fused_kernel_is_the_virtual_machine_bit_for_bit_peel(cache):
+    _bitwise("peel", PEEL, "f1", (1, 8))
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not HAS_CC, reason="no C compiler")
+def test_compiled_fused_kernel_is_the_virtual_machine_bit_for_bit_armscale(cache):
+    _bitwise("armscale", ARM, "p2", (2, 8))
+
+
+def _resolves(start, points, kw):
+    out = []
+    for q in points:
+        clear_memo()
+        out.append(oe.solve("peel", q, method="stationary", start=start, **kw))
+    return out
+
+
+@pytest.mark.skipif(not HAS_CC, reason="no C compiler")
+def test_background_compile_is_adopted_and_changes_no_answer(cache, monkeypatch):
+    """From the COMPILE_AFTER-th warm re-solve the fused Function is compiled in the background; once adopted,
+    re-solves at the same points give the same bits as before (x, λ, Π, both estimates, every move)."""
+    monkeypatch.setattr(fused, "COMPILE_AFTER", 12)
+    kw = dict(intervals=1, degree=5, error_tol=None)  # (a mesh no other test compiles)
+    start = oe.solve("peel", PEEL, **kw)
+    points = [dict(PEEL, f1=-3.0 + 1e-3 * (j + 1)) for j in range(20)]
+    before = _resolves(start, points, kw)
+    assert ccode.wait(120)
+    k = warm.kernel(start.nlp)
+    fns = list(k.__dict__["_fused"].values())
+    assert any(f.asked for f in fns)
+    after = _resolves(start, points, kw)
+    assert any(f.fn.class_name() == "External" for f in fns)
+    assert list(cache.glob("fused_warm_*.so"))
+    for a, b in zip(before[warm.EXPAND_AFTER + 1:], after[warm.EXPAND_AFTER + 1:]):  # (both on the fused route)
+        assert np.array_equal(a.x, b.x) and np.array_equal(a.lam, b.lam) and a.energy == b.energy
+        assert a.error_estimate == b.error_estimate and a.certificate.roundoff_moves == b.certificate.roundoff_moves
+    ref = peel_quadrature(points[-1]["f1"], -1.0, 6.0, -3.0)
+    assert abs(after[-1].free["gamma"] - ref["gamma"]) <= 1e-8 * ref["gamma"]
+
+
+def test_no_background_compile_where_it_is_off(monkeypatch, tmp_path):
+    """OCP_ELASTICA_COMPILE=never (the test suite's default), or a value it does not know: no job."""
+    monkeypatch.setenv("OCP_ELASTICA_CACHE", str(tmp_path))
+    monkeypatch.setattr(ccode, "_BROKEN", [])
+    sol = oe.solve("peel", PEEL, intervals=1, degree=4, error_tol=None)
+    fn = fused.build(warm.kernel(sol.nlp), fused.STEPS, fused.STEPS, True).fn
+    for value in ("never", "sometimes"):
+        monkeypatch.setenv("OCP_ELASTICA_COMPILE", value)
+        assert ccode.mode() == "never" and ccode.background(fn) is None
+    assert not list(tmp_path.iterdir())
+
+
+def test_a_failed_background_compile_keeps_the_virtual_machine(cache, monkeypatch):
+    """No working compiler: the job finishes without a result, the Buffered keeps the virtual machine (the same
+    answers), and no further compile is tried in this process."""
+    monkeypatch.setenv("CC", "/bin/false")
+    monkeypatch.setattr(fused, "COMPILE_AFTER", 10)
+    kw = dict(intervals=2, degree=3, error_tol=None)  # (a mesh no other test compiles)
+    start = oe.solve("peel", PEEL, **kw)
+    points = [dict(PEEL, f1=-3.0 + 1e-3 * (j + 1)) for j in range(16)]
+    before = _resolves(start, points, kw)
+    assert ccode.wait(120)
+    after = _resolves(start, points, kw)
+    fns = list(warm.kernel(start.nlp).__dict__["_fused"].values())
+    assert fns and all(f.fn.class_name() != "External" for f in fns)
+    assert ccode._BROKEN and not ccode.usable()
+    assert not [p for p in cache.iterdir() if p.name.startswith(".build_")]  # (the child cleaned up)
+    for a, b in zip(before[warm.EXPAND_AFTER + 1:], after[warm.EXPAND_AFTER + 1:]):
+        assert np.array_equal(a.x, b.x) and a.error_estimate == b.error_estimate
+    ref = peel_quadrature(points[-1]["f1"], -1.0, 6.0, -3.0)
+    assert abs(after[-1].free["gamma"] - ref["gamma"]) <= 1e-4 * ref["gamma"]  # (N = 2, d = 3: its own error)
+
+
+@pytest.mark.skipif(not HAS_CC, reason="no C compiler")
+def test_compiled_armscale_resolve_against_shooting(cache):
+    """compiled=True on the arm scale's fused kernel (the C code from the cache of the bit-for-bit test where it
+    ran): the sleeve entry by shooting."""
+    kw = dict(intervals=2, degree=8, error_tol=1e-10)
+    start = oe.solve("armscale", ARM, **kw)
+    q = dict(ARM, p2=40.5)
+    sol = oe.solve("armscale", q, method="stationary", start=start, compiled=True, **kw)
+    ref = armscale_shooting(q["p1"], q["p2"], q["alpha_deg"], q["sleeve"])
+    assert abs(sol.free["a1"] - ref["a1"]) <= 1e-10

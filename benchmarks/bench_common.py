@@ -137,15 +137,20 @@ def best_bvp(rows: list[dict], target: float, key: str) -> dict | None:
 
 def headline(pb: Problem, mesh: dict, bvp_cold: dict, bvp_warm: dict, rounds: int) -> dict[str, Any]:
     """The certified toolkit mesh against solve_bvp at its best tolerances, interleaved `rounds` rounds."""
+    from steady import describe, on_vm, settle
+
     m = (mesh["N"], mesh["degree"])
     sol = pb.toolkit(pb.p, m, None, True)
     res = pb.bvp(pb.p, bvp_warm["tol"], None)
     count = iter(range(1, 10**9))
+    warm = [lambda: pb.toolkit(pb.p_next, m, sol, True), lambda: pb.toolkit(pb.p_next, m, sol, False)]
+    info = settle(warm, sol.nlp)  # (a long sequence's later re-solves: the background compile adopted)
     fns = {
         "toolkit cold": lambda: pb.toolkit(pb.p, m, None, True),
         "solve_bvp cold": lambda: pb.bvp(pb.p, bvp_cold["tol"], None),
-        "toolkit warm": lambda: pb.toolkit(pb.p_next, m, sol, True),
-        "toolkit warm, no estimate": lambda: pb.toolkit(pb.p_next, m, sol, False),
+        "toolkit warm": warm[0],
+        "toolkit warm, no estimate": warm[1],
+        "toolkit warm, virtual machine": on_vm(sol.nlp, warm[0]),
         "solve_bvp warm": lambda: pb.bvp(pb.p_next, bvp_warm["tol"], res),
     }
     if pb.nudge is not None:  # parameter values never seen before in every round: no lookup is remembered
@@ -154,8 +159,10 @@ def headline(pb: Problem, mesh: dict, bvp_cold: dict, bvp_warm: dict, rounds: in
     med = {k: v["median"] for k, v in st.items()}
     out = {"rounds": rounds, "mesh": {"intervals": m[0], "degree": m[1], "unknowns": mesh["unknowns"]},
            "bvp_tol_cold": bvp_cold["tol"], "bvp_tol_warm": bvp_warm["tol"], "times": st,
+           "steady": describe(info), "compiles": info["compiles"],
            "ratio_cold": med["solve_bvp cold"] / med["toolkit cold"],
            "ratio_warm": med["solve_bvp warm"] / med["toolkit warm"],
+           "ratio_warm_vm": med["solve_bvp warm"] / med["toolkit warm, virtual machine"],
            "ratio_warm_no_estimate": med["solve_bvp warm"] / med["toolkit warm, no estimate"]}
     if "toolkit warm, new values" in med:
         out["ratio_warm_new_values"] = med["solve_bvp warm"] / med["toolkit warm, new values"]
@@ -180,6 +187,8 @@ def quick_rows(pb: Problem, meshes, rounds: int, tols=BVP_TOLS) -> list[dict]:
 
 def table(rows: list[dict], s: dict) -> str:
     """The work-precision table (medians, min–max) and the headline comparison."""
+    from ocp_elastica.solvers.fused import COMPILE_AFTER
+
     lines = ["| method | N / tol | unknowns / nodes | error | estimate | cold [ms] | warm [ms] "
              "| warm, no estimate [ms] |", "|---|---|---|---|---|---|---|---|"]
     for x in rows:
@@ -198,13 +207,16 @@ def table(rows: list[dict], s: dict) -> str:
         return "\n".join(lines) + "\n"
     m, t = h["mesh"], h["times"]
     lines += [
-        f"At error ≤ {s['target_error']:g}, {h['rounds']} interleaved rounds, medians (min–max) [ms]; toolkit at the "
+        f"At error ≤ {s['target_error']:g}, {h['rounds']} interleaved rounds (the warm re-solves: "
+        f"{h['steady']}), medians (min–max) [ms]; toolkit at the "
         f"coarsest mesh its own estimate certifies (N = {m['intervals']}, d = {m['degree']}, {m['unknowns']} "
         f"unknowns), solve_bvp at its largest tolerance reaching the target (cold {h['bvp_tol_cold']:g}, "
         f"warm {h['bvp_tol_warm']:g}):", "",
         "| | toolkit | solve_bvp | solve_bvp / toolkit |", "|---|---|---|---|",
         f"| cold | {ms(t['toolkit cold'])} | {ms(t['solve_bvp cold'])} | {h['ratio_cold']:.2f} |",
         f"| warm (estimate included) | {ms(t['toolkit warm'])} | {ms(t['solve_bvp warm'])} | {h['ratio_warm']:.2f} |",
+        f"| warm, on the virtual machine (the first {COMPILE_AFTER} re-solves of an NLP) | "
+        f"{ms(t['toolkit warm, virtual machine'])} | | {h['ratio_warm_vm']:.2f} |",
         f"| warm, no estimate | {ms(t['toolkit warm, no estimate'])} | | {h['ratio_warm_no_estimate']:.2f} |",
     ]
     if "ratio_warm_new_values" in h:

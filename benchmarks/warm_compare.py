@@ -2,10 +2,13 @@
 
 Used by peel_work_precision.py and armscale_work_precision.py (--base CHECKOUT): after the headline, the
 warm re-solve at the headline's certified mesh is timed once more, interleaved round by round with
-solve_bvp warm at the headline's tolerance, in three variants of this checkout (the default lean warm path,
-`compiled=True`, and without the estimate) and, where a base checkout is given, its own warm re-solve (the
-same calls, imported from that checkout under another package name, so that both run in one process on
-the same load). Medians (min–max) of the rounds; ratios are solve_bvp's median over each median.
+solve_bvp warm at the headline's tolerance, in variants of this checkout and, where a base checkout is given,
+its own warm re-solve (the same calls, imported from that checkout under another package name, so that both
+run in one process on the same load). The variants: the default warm path in the steady state of a long warm
+sequence (its fused Function compiled to C in the background and adopted: steady.settle), the same re-solve
+on CasADi's virtual machine (the first fused.COMPILE_AFTER re-solves of an NLP, or OCP_ELASTICA_COMPILE=never:
+steady.on_vm), `compiled=True`, and without the estimate. Medians (min–max) of the rounds; ratios are
+solve_bvp's median over each median.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from bench_common import interleaved, ms
+from steady import on_vm, settle
 
 
 def load_base(checkout: str) -> Any:
@@ -56,9 +60,12 @@ def compare(scene: str, oe: Any, base: Any | None, p: dict, p_next: dict, mesh: 
     here = solve_of_scene(oe)
     s0 = here(p, mesh, None, True)
     here(p_next, mesh, s0, True, compiled=True)  # (compiles the kernels before timing, or loads them)
+    warm = [lambda: here(p_next, mesh, s0, True), lambda: here(p_next, mesh, s0, False)]
+    settle(warm, s0.nlp)  # (the default path's steady state: its background compile adopted)
     fns = {
         "solve_bvp warm": bvp_warm,
-        "toolkit warm": lambda: here(p_next, mesh, s0, True),
+        "toolkit warm": warm[0],
+        "toolkit warm, virtual machine": on_vm(s0.nlp, warm[0]),
         "toolkit warm, compiled": lambda: here(p_next, mesh, s0, True, compiled=True),
         "toolkit warm, no estimate": lambda: here(p_next, mesh, s0, False),
         "toolkit warm, compiled, no estimate": lambda: here(p_next, mesh, s0, False, compiled=True),

@@ -10,8 +10,8 @@ how fast a result comes, never the result: which calls ran before the C code was
 answer.
 
 The cache: $OCP_ELASTICA_CACHE (default ~/.cache/ocp-elastica), one shared object per code, named by the
-SHA-256 of the code, so a structure is compiled once per machine; written by an atomic rename (concurrent
-compilers of the same code agree). A background compile runs in a separate process that renames its
+SHA-256 of the code and the compiler flags, so a structure is compiled once per machine; written by an atomic
+rename (concurrent compilers of the same code agree). A background compile runs in a separate process that renames its
 result into the cache and removes its temporary directory itself: a Python process that exits before it
 is done leaves a finished cache entry for the next one, never a partial file.
 
@@ -77,7 +77,8 @@ def _source(fn) -> tuple[str, Path]:
         cg = ca.CodeGenerator(f"{fn.name()}.c", {"with_header": False})
         cg.add(fn)
         code = cg.dump()
-    return code, _cache() / f"{fn.name()}_{hashlib.sha256(code.encode()).hexdigest()[:20]}.so"
+    key = hashlib.sha256("\n".join([*FLAGS, code]).encode()).hexdigest()[:20]  # (the flags too: the bits)
+    return code, _cache() / f"{fn.name()}_{key}.so"
 
 
 def _load(fn, so: Path):

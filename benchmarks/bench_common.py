@@ -34,6 +34,9 @@ def ms(s: dict[str, float]) -> str:
     return f"{s['median'] * 1e3:.3g} ({s['min'] * 1e3:.3g}–{s['max'] * 1e3:.3g})"
 
 
+IN_A_ROW = 10  # consecutive warm re-solves per round of the headline's sequence rows (a sweep's, a continuation's)
+
+
 def interleaved(fns: dict[str, Callable[[], Any]], rounds: int) -> dict[str, dict[str, float]]:
     """Each function once per round, in turn, `rounds` rounds (one warm-up round first): stats per name."""
     for fn in fns.values():
@@ -155,7 +158,13 @@ def headline(pb: Problem, mesh: dict, bvp_cold: dict, bvp_warm: dict, rounds: in
     }
     if pb.nudge is not None:  # parameter values never seen before in every round: no lookup is remembered
         fns["toolkit warm, new values"] = lambda: pb.toolkit(pb.nudge(pb.p_next, next(count)), m, sol, True)
+    new = fns.get("toolkit warm, new values", warm[0])
+    fns[f"toolkit warm, {IN_A_ROW} in a row"] = lambda: [new() for _ in range(IN_A_ROW)]
+    fns[f"solve_bvp warm, {IN_A_ROW} in a row"] = lambda: [fns["solve_bvp warm"]() for _ in range(IN_A_ROW)]
     st = interleaved(fns, rounds)
+    for k in st:
+        if k.endswith(" in a row"):  # (per re-solve)
+            st[k] = {q: v / IN_A_ROW if q != "n" else v for q, v in st[k].items()}
     med = {k: v["median"] for k, v in st.items()}
     out = {"rounds": rounds, "mesh": {"intervals": m[0], "degree": m[1], "unknowns": mesh["unknowns"]},
            "bvp_tol_cold": bvp_cold["tol"], "bvp_tol_warm": bvp_warm["tol"], "times": st,
@@ -163,7 +172,9 @@ def headline(pb: Problem, mesh: dict, bvp_cold: dict, bvp_warm: dict, rounds: in
            "ratio_cold": med["solve_bvp cold"] / med["toolkit cold"],
            "ratio_warm": med["solve_bvp warm"] / med["toolkit warm"],
            "ratio_warm_vm": med["solve_bvp warm"] / med["toolkit warm, virtual machine"],
-           "ratio_warm_no_estimate": med["solve_bvp warm"] / med["toolkit warm, no estimate"]}
+           "ratio_warm_no_estimate": med["solve_bvp warm"] / med["toolkit warm, no estimate"],
+           "ratio_warm_in_a_row": (med[f"solve_bvp warm, {IN_A_ROW} in a row"]
+                                   / med[f"toolkit warm, {IN_A_ROW} in a row"])}
     if "toolkit warm, new values" in med:
         out["ratio_warm_new_values"] = med["solve_bvp warm"] / med["toolkit warm, new values"]
     return out
@@ -222,6 +233,11 @@ def table(rows: list[dict], s: dict) -> str:
     if "ratio_warm_new_values" in h:
         lines.append(f"| warm, new parameter values every round | {ms(t['toolkit warm, new values'])} | | "
                      f"{h['ratio_warm_new_values']:.2f} |")
+    if "ratio_warm_in_a_row" in h:
+        lines.append(f"| warm, {IN_A_ROW} re-solves in a row per round (new values each), per re-solve | "
+                     f"{ms(t[f'toolkit warm, {IN_A_ROW} in a row'])} | "
+                     f"{ms(t[f'solve_bvp warm, {IN_A_ROW} in a row'])} | "
+                     f"{h['ratio_warm_in_a_row']:.2f} |")
     for k in ("fresh_process_toolkit", "fresh_process_bvp"):
         if k in s:
             f = s[k]

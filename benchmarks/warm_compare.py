@@ -7,8 +7,11 @@ its own warm re-solve (the same calls, imported from that checkout under another
 run in one process on the same load). The variants: the default warm path in the steady state of a long warm
 sequence (its fused Function compiled to C in the background and adopted: steady.settle), the same re-solve
 on CasADi's virtual machine (the first fused.COMPILE_AFTER re-solves of an NLP, or OCP_ELASTICA_COMPILE=never:
-steady.on_vm), `compiled=True`, and without the estimate. Medians (min–max) of the rounds; ratios are
-solve_bvp's median over each median.
+steady.on_vm), `compiled=True`, and without the estimate. Each contender runs IN_A_ROW consecutive calls per
+round (at the same point; solve_bvp from the same previous solution), timed per call: a single call right
+after another contender's pays for the caches that one flushed (~50 µs on these 50-150 µs re-solves, whichever
+variant comes first after solve_bvp), which would rank the variants by their position in the round. Medians
+(min–max) of the rounds; ratios are solve_bvp's median over each median.
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from bench_common import interleaved, ms
+from bench_common import IN_A_ROW, interleaved, ms
 from steady import on_vm, settle
 
 
@@ -75,15 +78,17 @@ def compare(scene: str, oe: Any, base: Any | None, p: dict, p_next: dict, mesh: 
         b0 = there(p, mesh, None, True)
         fns["base warm"] = lambda: there(p_next, mesh, b0, True)
         fns["base warm, no estimate"] = lambda: there(p_next, mesh, b0, False)
-    st = interleaved(fns, rounds)
+    st = interleaved({k: (lambda f=f: [f() for _ in range(IN_A_ROW)]) for k, f in fns.items()}, rounds)
+    st = {k: {q: v / IN_A_ROW if q != "n" else v for q, v in d.items()} for k, d in st.items()}  # (per call)
     bvp = st["solve_bvp warm"]["median"]
     ratios = {k: bvp / v["median"] for k, v in st.items() if k != "solve_bvp warm"}
-    return {"rounds": rounds, "times": st, "ratios": ratios}
+    return {"rounds": rounds, "in_a_row": IN_A_ROW, "times": st, "ratios": ratios}
 
 
 def table(c: dict[str, Any], base: str | None) -> str:
     """The comparison as a markdown table."""
-    lines = ["", f"Warm re-solve variants, {c['rounds']} interleaved rounds with solve_bvp warm, medians (min–max) "
+    lines = ["", f"Warm re-solve variants, {c['rounds']} interleaved rounds with solve_bvp warm, "
+             f"{c.get('in_a_row', 1)} consecutive calls per contender and round, per call: medians (min–max) "
              f"[ms]{f'; base = {base}' if base else ''}:", "", "| | time | solve_bvp / it |", "|---|---|---|"]
     for k, v in c["times"].items():
         ratio = f"{c['ratios'][k]:.2f}" if k in c["ratios"] else ""

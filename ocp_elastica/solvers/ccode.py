@@ -103,7 +103,10 @@ def _compile_now(fn, code: str, so: Path) -> bool:
     """Compile in this process, to the end; whether the shared object is in the cache."""
     import shutil
 
-    tmp, src, out = _scratch(fn, code, so)
+    try:
+        tmp, src, out = _scratch(fn, code, so)
+    except OSError:  # (a cache directory that cannot be written)
+        return False
     try:
         cmd = [os.environ.get("CC", "cc"), *FLAGS, str(src), "-o", str(out)]
         subprocess.run(cmd, check=True, capture_output=True, timeout=600)
@@ -118,7 +121,10 @@ def _compile_now(fn, code: str, so: Path) -> bool:
 def _spawn(fn, code: str, so: Path) -> subprocess.Popen | None:
     """Start the compiler in a separate process (it renames its result into the cache and removes its
     temporary directory itself); None where it could not start."""
-    tmp, src, out = _scratch(fn, code, so)
+    try:
+        tmp, src, out = _scratch(fn, code, so)
+    except OSError:
+        return None
     cmd = [sys.executable, "-c", _CHILD, os.environ.get("CC", "cc"), str(src), tmp, str(out), str(so), *FLAGS]
     try:
         return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)

@@ -144,3 +144,18 @@ def test_compiled_armscale_resolve_against_shooting(cache):
     sol = oe.solve("armscale", q, method="stationary", start=start, compiled=True, **kw)
     ref = armscale_shooting(q["p1"], q["p2"], q["alpha_deg"], q["sleeve"])
     assert abs(sol.free["a1"] - ref["a1"]) <= 1e-10
+
+
+def test_an_unwritable_cache_leaves_the_virtual_machine(monkeypatch, tmp_path):
+    """A cache directory that cannot be created (a file in its way): compiled=True evaluates on the virtual
+    machine, no error reaches the caller; the answer against the quadrature."""
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    monkeypatch.setenv("OCP_ELASTICA_CACHE", str(blocker / "cache"))
+    monkeypatch.setattr(ccode, "_BROKEN", [])
+    kw = dict(intervals=1, degree=6, error_tol=None)
+    start = oe.solve("peel", PEEL, **kw)
+    sol = oe.solve("peel", dict(PEEL, f1=-2.99), method="stationary", start=start, compiled=True, **kw)
+    assert warm.kernel(sol.nlp, True)._kkt is None
+    ref = peel_quadrature(-2.99, -1.0, 6.0, -3.0)
+    assert abs(sol.free["gamma"] - ref["gamma"]) <= 1e-8 * ref["gamma"]

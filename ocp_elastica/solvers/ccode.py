@@ -127,7 +127,8 @@ def _spawn(fn, code: str, so: Path) -> subprocess.Popen | None:
         return None
     cmd = [sys.executable, "-c", _CHILD, os.environ.get("CC", "cc"), str(src), tmp, str(out), str(so), *FLAGS]
     try:
-        return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        return subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                start_new_session=True)  # (no pipe of the caller held open after it exits)
     except OSError:
         import shutil
 

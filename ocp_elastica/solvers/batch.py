@@ -56,6 +56,7 @@ _EPS = np.finfo(float).eps
 MAX_BATCH = 64  # points per mapped evaluation (padded to a power of two: few Functions per NLP)
 LANE_BLOCK = 8  # points of one lane predicted at once when there are too few lanes to fill a batch
 DENSE_MAX = 400  # KKT rows up to which points are batched (dense stacks); larger systems: the single solve
+HISTORY = 3  # solved points of a lane its predictor interpolates (the Lagrange polynomial of degree HISTORY - 1)
 
 
 # -- mapped evaluation -----------------------------------------------------------------------------------
@@ -354,12 +355,14 @@ def _free_values(ctx: _Context, X: np.ndarray, ev: dict) -> np.ndarray:
     return np.hstack(cols)
 
 
-def certify_batch(ctx: _Context, values: list[dict], Z: np.ndarray, ev: dict, norm, its, t0: float) -> list:
+def certify_batch(ctx: _Context, values: list[dict], Z: np.ndarray, ev: dict, norm, its, t0: float,
+                  PV: np.ndarray | None = None) -> list:
     """Solutions (with complete certificates) of the converged points of a batch, None where the batch does
     not certify the point (KKT residual over KKT_TOL, a free boundary on its bound, an error estimate
-    over error_tol, a companion that fails): those fall back to the single solve."""
+    over error_tol, a companion that fails): those fall back to the single solve. PV: the points' parameter
+    vectors (B, np), when known (else from `values`)."""
     nlp = ctx.nlp
-    PV = np.array([nlp.pvec(v) for v in values])
+    PV = np.array([nlp.pvec(v) for v in values]) if PV is None else PV
     X, Lam = Z[:, : nlp.nx], Z[:, nlp.nx :]
     ev = {**ev, **extras_batch(nlp, X, PV)}
     ell = ev["ell"]
@@ -396,7 +399,7 @@ def _predict(histories: list[list[tuple[float, np.ndarray]]], t: np.ndarray) -> 
     """Predictors (B, n): for each point the Lagrange polynomial through the last (up to 3) solved points of
     its lane (`histories[b]`), at its arc parameter t[b]."""
     out = np.empty((len(t), histories[0][-1][1].size))
-    sizes = np.array([min(3, len(h)) for h in histories])
+    sizes = np.array([min(HISTORY, len(h)) for h in histories])
     for h in np.unique(sizes):
         sel = np.nonzero(sizes == h)[0]
         ts = np.array([[p[0] for p in histories[b][-h:]] for b in sel])  # (B, h)
@@ -488,7 +491,8 @@ class _Run:
         # points that set varied numeric parameters only share the structure (configure keeps the terms that
         # depend on varied parameters); others are configured point by point
         self.same = [v is not None and (numeric or configure(ctx.scene, v, ctx.vary).key() == key) for v in values]
-        self.pv = [None if v is None else ctx.nlp.pvec(v) for v in values]
+        width = len(ctx.nlp.structure.numeric)
+        self.pv = np.array([np.full(width, np.nan) if v is None else ctx.nlp.pvec(v) for v in values]).reshape(-1, width)
         self.dense = ctx.nlp.nx + ctx.nlp.ng <= DENSE_MAX
 
     def single(self, i: int, prev: Solution | None) -> None:
@@ -515,7 +519,7 @@ class _Run:
             self.lanes([[line[0] for line in lines]])
         lanes = []
         for line in lines:
-            t = np.concatenate([[0.0], np.cumsum([self._dist(a, b) for a, b in zip(line[:-1], line[1:])])])
+            t = np.concatenate([[0.0], np.cumsum(self._steps(line))])
             lane = _Lane(line, list(t))
             if len(lines) > 1:
                 self._append(lane, 0)
@@ -524,15 +528,17 @@ class _Run:
         while self._round(lanes):
             pass
 
-    def _dist(self, a: int, b: int) -> float:
-        pa, pb = self.pv[a], self.pv[b]
-        return 1.0 if pa is None or pb is None else max(float(np.linalg.norm(pb - pa)), 1e-12)
+    def _steps(self, line: list[int]) -> np.ndarray:
+        """The distances of consecutive points of a line in parameter space (1 next to a refused point)."""
+        d = np.linalg.norm(np.diff(self.pv[line], axis=0), axis=1)
+        return np.where(np.isnan(d), 1.0, np.maximum(d, 1e-12))
 
-    def _append(self, lane: _Lane, pos: int) -> None:
+    def _append(self, lane: _Lane, pos: int, z: np.ndarray | None = None) -> None:
+        """Point pos of the lane into its history (z: its [x, λ], where at hand), where it was solved."""
         sol = self.solutions[lane.points[pos]]
         if sol is not None:
-            lane.history.append((lane.t[pos], np.concatenate([sol.x, sol.lam])))
-            del lane.history[:-3]
+            lane.history.append((lane.t[pos], np.concatenate([sol.x, sol.lam]) if z is None else z))
+            del lane.history[:-HISTORY]
             lane.last = sol
 
     def _round(self, lanes: list[_Lane]) -> bool:
@@ -563,25 +569,39 @@ class _Run:
         t0 = time.perf_counter()
         idx = [lane.points[pos] for lane, pos in todo]
         Z0 = _predict([lane.history for lane, _ in todo], np.array([lane.t[pos] for lane, pos in todo]))
-        PV = np.array([self.pv[i] for i in idx])
+        PV = self.pv[idx]
         Z, ev, norm, its = newton_batch(self.ctx.nlp, Z0, PV, maxiter=self.ctx.maxiter)
-        sols = certify_batch(self.ctx, [self.values[i] for i in idx], Z, ev, norm, its, t0)
+        sols = certify_batch(self.ctx, [self.values[i] for i in idx], Z, ev, norm, its, t0, PV)
         failed = {id(lane) for (lane, _), sol in zip(todo, sols) if sol is None}
         for lane, _ in todo:
             lane.block = 1 if id(lane) in failed else min(LANE_BLOCK, 2 * lane.block)
-        for (lane, pos), i, sol in zip(todo, idx, sols):
+        for (lane, pos), i, sol, z in zip(todo, idx, sols, Z):
             if sol is not None:
                 self._done(i, sol, "batch")
             else:
                 self.single(i, lane.last)
-            self._append(lane, pos)
+            self._append(lane, pos, z if sol is not None else None)
+
+
+_CHECKS = threading.local()  # per thread: {scene: its ValuesCheck} (compiled from its 2nd check on: kept)
+
+
+def _check_of(scene: Scene) -> ValuesCheck:
+    """This thread's ValuesCheck of the scene (scenes compare and hash by value), kept across solve_batch calls."""
+    table = _CHECKS.__dict__.setdefault("table", {})
+    check = table.get(scene)
+    if check is None:
+        if len(table) >= 8:
+            table.clear()
+        check = table[scene] = ValuesCheck(scene)
+    return check
 
 
 def _validated(scene: Scene, overrides: list[dict]) -> tuple[list[dict | None], list[str]]:
     """Each point's validated values (None where the scene refuses them) and the refusal's message. The checks
     are those of scene.check_admissible, each part re-run only where the names it reads changed (ValuesCheck)."""
     values, messages = [], []
-    check = ValuesCheck(scene)
+    check = _check_of(scene)
     for ov in overrides:
         try:
             v = scene.params(ov)

@@ -53,10 +53,12 @@ from .threads import limited
 from .transfer import transfer_x
 
 _EPS = np.finfo(float).eps
-MAX_BATCH = 64  # points per mapped evaluation (padded to a power of two: few Functions per NLP)
-LANE_BLOCK = 8  # points of one lane predicted at once when there are too few lanes to fill a batch
+MAX_BATCH = 128  # points per mapped evaluation (padded to a power of two: few Functions per NLP)
+LANE_BLOCK = 16  # points of one lane predicted at once when there are too few lanes to fill a batch
 DENSE_MAX = 400  # KKT rows up to which points are batched (dense stacks); larger systems: the single solve
-HISTORY = 3  # solved points of a lane its predictor interpolates (the Lagrange polynomial of degree HISTORY - 1)
+HISTORY = 4  # solved points of a lane its predictor interpolates (the Lagrange polynomial of degree HISTORY - 1)
+NEWTON_TOL = 1e-13  # the batched Newton stops at ‖r‖∞ ≤ NEWTON_TOL or at the round-off floor (a step that no longer
+# halves the residual): to round-off, so that the certificate (its companions start from the point) is the cold solve's
 
 
 # -- mapped evaluation -----------------------------------------------------------------------------------
@@ -570,7 +572,7 @@ class _Run:
         idx = [lane.points[pos] for lane, pos in todo]
         Z0 = _predict([lane.history for lane, _ in todo], np.array([lane.t[pos] for lane, pos in todo]))
         PV = self.pv[idx]
-        Z, ev, norm, its = newton_batch(self.ctx.nlp, Z0, PV, maxiter=self.ctx.maxiter)
+        Z, ev, norm, its = newton_batch(self.ctx.nlp, Z0, PV, tol=NEWTON_TOL, maxiter=self.ctx.maxiter)
         sols = certify_batch(self.ctx, [self.values[i] for i in idx], Z, ev, norm, its, t0, PV)
         failed = {id(lane) for (lane, _), sol in zip(todo, sols) if sol is None}
         for lane, _ in todo:

@@ -114,16 +114,27 @@ def _kkt_dense(nlp: NLP):
     return ca.Function("batch_kkt", [nlp.x, lam, nlp.p], ca.cse([r, ca.densify(K)]))
 
 
+def _residual(nlp: NLP):
+    """(x, λ, p) ↦ r: the KKT residual alone (~1/3 of the instructions of r and K), where K is not needed."""
+    import casadi as ca
+
+    lam = ca.SX.sym("lam", nlp.ng)
+    return ca.Function("batch_residual", [nlp.x, lam, nlp.p], ca.cse([nlp.kkt(nlp.x, lam, nlp.p)[0]]))
+
+
+_BUILDERS = {"kkt": _kkt_dense, "r": _residual, "extras": _extras}
+
+
 def _mapped(nlp: NLP, what: str, size: int) -> Buffered:
-    """The NLP's KKT Function ('kkt') or the certificate's values ('extras') mapped over `size` points,
-    compiled to C where this solve_batch asks for it (cached on the NLP)."""
+    """The NLP's KKT Function ('kkt'), its residual alone ('r') or the certificate's values ('extras') mapped
+    over `size` points, compiled to C where this solve_batch asks for it (cached on the NLP)."""
     table = nlp.__dict__.setdefault("_batch_functions", {})
     compiled = getattr(_MODE, "compiled", False)
     fn = table.get((what, size, compiled))
     if fn is None:
         with SYMBOLIC:
             if (what, compiled) not in table:
-                base = _kkt_dense(nlp) if what == "kkt" else _extras(nlp)
+                base = _BUILDERS[what](nlp)
                 table[(what, compiled)] = (_compiled(base) if compiled else None) or base
             fn = table[(what, size, compiled)] = Buffered(table[(what, compiled)].map(size))
     return fn
@@ -147,6 +158,11 @@ def kkt_batch(nlp: NLP, Z: np.ndarray, PV: np.ndarray) -> dict[str, np.ndarray]:
     r, kd = _call(nlp, "kkt", [Z[:, : nlp.nx], Z[:, nlp.nx :], PV])
     n = nlp.nx + nlp.ng
     return {"r": r, "K": kd.reshape(-1, n, n).transpose(0, 2, 1)}  # (column-major per point)
+
+
+def residual_batch(nlp: NLP, Z: np.ndarray, PV: np.ndarray) -> np.ndarray:
+    """KKT residuals r (B, n) at B points Z = [x, λ], parameters PV, by one mapped evaluation (no K)."""
+    return _call(nlp, "r", [Z[:, : nlp.nx], Z[:, nlp.nx :], PV])[0]
 
 
 def extras_batch(nlp: NLP, X: np.ndarray, PV: np.ndarray) -> dict[str, np.ndarray]:
@@ -173,35 +189,95 @@ def _stacked_solve(K: np.ndarray, R: np.ndarray) -> np.ndarray:
     return out[..., 0] if vec else out
 
 
-def newton_batch(nlp: NLP, Z: np.ndarray, PV: np.ndarray, tol: float = 1e-12, maxiter: int = 8):
+LAST_STEP_BELOW = 1e-6  # a Newton step from a residual under this is expected to be the last (r² ≪ NEWTON_TOL)
+
+
+def newton_batch(nlp: NLP, Z: np.ndarray, PV: np.ndarray, tol: float = 1e-12, maxiter: int = 8,
+                 rows: Sequence[int] | None = None, ev: dict | None = None):
     """Full Newton steps on the KKT systems of B points at once, as `newton._newton` (without its line
     search): a point stops at ‖r‖∞ ≤ tol, at the round-off floor (a step that no longer halves a residual
-    below 1e-9), or when a step does not decrease its residual. Returns (Z, {r, K} at Z (kkt_batch),
-    ‖r‖∞, iterations)."""
-    Z = np.array(Z, dtype=float)
-    ev = kkt_batch(nlp, Z, PV)
-    norm = np.max(np.abs(ev["r"]), axis=1)
-    its = np.zeros(Z.shape[0], dtype=int)
-    active = norm > tol
+    below 1e-9), or when a step does not decrease its residual. Returns (Z, ev, ‖r‖∞, iterations) with
+    ev = {r: at Z, K: the KKT matrix of the last step taken (at the point it started from; at Z where no
+    step was taken)}, and ev['Y'] = K⁻¹ E (B, n, k) for the unit columns E of `rows`, from that K's
+    factorization. A step from a residual under LAST_STEP_BELOW is evaluated without K (r alone) and
+    solved with E: K at the final point is never evaluated (a point that goes on gets it evaluated).
+    ev: the evaluation at Z (kkt_batch) where it is at hand."""
+    st = _Newton(nlp, np.array(Z, dtype=float), PV, rows, ev)
+    active = st.norm > tol
     for _ in range(maxiter):
         idx = np.nonzero(active)[0]
         if not idx.size:
             break
-        Zt = Z[idx] + _stacked_solve(ev["K"][idx], -ev["r"][idx])
-        finite = np.all(np.isfinite(Zt), axis=1)
-        evt = kkt_batch(nlp, np.where(finite[:, None], Zt, 0.0), PV[idx])
-        with np.errstate(invalid="ignore"):
-            nt = np.where(finite, np.max(np.abs(evt["r"]), axis=1), np.inf)
-            ok = np.isfinite(nt) & (nt < (1 - 1e-4) * norm[idx])
-        floor = ok & (norm[idx] < 1e-9) & (nt > 0.5 * norm[idx])
-        acc = idx[ok]
-        Z[acc], norm[acc] = Zt[ok], nt[ok]
-        for k in _KKT:
-            ev[k][acc] = evt[k][ok]
-        its[acc] += 1
+        acc, go = st.step(idx, tol)
         active[:] = False
-        active[acc] = (norm[acc] > tol) & ~floor[ok]
-    return Z, ev, norm, its
+        active[acc[go]] = True
+    st.finish()
+    return st.Z, st.ev, st.norm, st.its
+
+
+class _Newton:
+    """The state of `newton_batch`: points Z, their residuals r, the K of each point's next (or last) step
+    and, with `rows`, Y = K⁻¹ E and whether it was factorized from that K (fresh)."""
+
+    def __init__(self, nlp: NLP, Z: np.ndarray, PV: np.ndarray, rows: Sequence[int] | None, ev: dict | None):
+        self.nlp, self.Z, self.PV = nlp, Z, PV
+        self.ev = {k: np.array(v) for k, v in ev.items()} if ev is not None else kkt_batch(nlp, Z, PV)
+        self.norm = np.max(np.abs(self.ev["r"]), axis=1)
+        self.its = np.zeros(len(Z), dtype=int)
+        self.E = None
+        if rows is not None:
+            self.E = np.zeros((Z.shape[1], len(rows)))
+            self.E[list(rows), np.arange(len(rows))] = 1.0
+            self.ev["Y"] = np.full((len(Z), *self.E.shape), np.nan)
+            self.fresh = np.zeros(len(Z), dtype=bool)
+
+    def step(self, idx: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+        """One step at the points idx: (the points whose step was accepted, which of those go on)."""
+        ev, n0 = self.ev, self.norm[idx]
+        last = n0 < LAST_STEP_BELOW
+        every = idx.size == len(self.Z)
+        K, r = (ev["K"], ev["r"]) if every else (ev["K"][idx], ev["r"][idx])
+        rhs = -r[..., None]
+        if self.E is not None and last.any():
+            rhs = np.concatenate([rhs, np.broadcast_to(self.E, (idx.size, *self.E.shape))], axis=2)
+        D = _stacked_solve(K, rhs)
+        Zt = (self.Z if every else self.Z[idx]) + D[..., 0]
+        finite = np.all(np.isfinite(Zt), axis=1)
+        Zt[~finite] = 0.0
+        rt, P, full = np.empty_like(r), self.PV if every else self.PV[idx], ~last
+        if full.any():
+            evf = kkt_batch(self.nlp, Zt[full], P[full])
+            rt[full] = evf["r"]
+        if last.any():
+            rt[last] = residual_batch(self.nlp, Zt[last], P[last])
+        with np.errstate(invalid="ignore"):
+            nt = np.where(finite, np.max(np.abs(rt), axis=1), np.inf)
+            ok = np.isfinite(nt) & (nt < (1 - 1e-4) * n0)
+        floor = ok & (n0 < 1e-9) & (nt > 0.5 * n0)
+        if self.E is not None and rhs.shape[2] > 1:  # factorized from each point's K (accepted or not)
+            sel = idx[last]
+            self.ev["Y"][sel], self.fresh[sel] = D[last, :, 1:], True
+        acc = idx[ok]
+        self.Z[acc], self.norm[acc], ev["r"][acc], self.its[acc] = Zt[ok], nt[ok], rt[ok], self.its[acc] + 1
+        if full.any():
+            ev["K"][idx[ok & full]] = evf["K"][(ok & full)[full]]
+        if self.E is not None:
+            self.fresh[idx[ok & full]] = False
+        go = (nt[ok] > tol) & ~floor[ok]
+        more = ok & last
+        more[ok] = more[ok] & go  # went on after a step evaluated without K: its K now
+        if more.any():
+            ev["K"][idx[more]] = kkt_batch(self.nlp, Zt[more], P[more])["K"]
+            if self.E is not None:
+                self.fresh[idx[more]] = False
+        return acc, go
+
+    def finish(self) -> None:
+        """Y where it is not from the current K (no step taken, or the last from a large residual)."""
+        if self.E is not None and not self.fresh.all():
+            stale = np.nonzero(~self.fresh)[0]
+            self.ev["Y"][stale] = _stacked_solve(self.ev["K"][stale],
+                                                 np.broadcast_to(self.E, (stale.size, *self.E.shape)))
 
 
 # -- the batched certificate --------------------------------------------------------------------------
@@ -234,7 +310,7 @@ def _companion(nlp: NLP, cnlp: NLP, X, Lam, PV, res0) -> tuple[np.ndarray, dict,
         Zc[one] += _stacked_solve(ev["K"][one], -ev["r"][one])
         ok |= one & np.all(np.isfinite(Zc), axis=1)
     if far.any():
-        Zf, _, res, _ = newton_batch(cnlp, Zc[far], PV[far], maxiter=20)
+        Zf, _, res, _ = newton_batch(cnlp, Zc[far], PV[far], maxiter=20, ev={k: v[far] for k, v in ev.items()})
         Zc[far] = Zf
         ok[far] = res <= 1e-7
     Xc = np.where(ok[:, None], Zc[:, : cnlp.nx], Xc)
@@ -291,15 +367,17 @@ def _reported(nlp: NLP) -> tuple[list[int], list[str], list[str]]:
 
 
 def roundoff_batch(nlp: NLP, r: np.ndarray, K: np.ndarray, Lam: np.ndarray, ell: np.ndarray,
-                   X: np.ndarray | None = None):
+                   X: np.ndarray | None = None, Y: np.ndarray | None = None):
     """`certificate._roundoff_estimate` at B points: (largest move (B,), [{quantity: move}] per point); X: the
-    points' unknowns (B, nx), for the rows' round-off levels (certificate.residual_roundoff; None: ε per row)."""
+    points' unknowns (B, nx), for the rows' round-off levels (certificate.residual_roundoff; None: ε per row);
+    Y: K⁻¹ E for the unit columns of the reported rows where at hand (newton_batch's)."""
     rows, names, kinds = _reported(nlp)
     if not rows:
         return np.zeros(len(r)), [{} for _ in range(len(r))]
-    E = np.zeros((K.shape[1], len(rows)))
-    E[rows, np.arange(len(rows))] = 1.0
-    Y = _stacked_solve(K, np.broadcast_to(E, (len(r), *E.shape)))
+    if Y is None:
+        E = np.zeros((K.shape[1], len(rows)))
+        E[rows, np.arange(len(rows))] = 1.0
+        Y = _stacked_solve(K, np.broadcast_to(E, (len(r), *E.shape)))
     scale = np.empty((len(r), len(rows)))
     for k, kind in enumerate(kinds):
         if kind == "length":
@@ -381,7 +459,7 @@ def certify_batch(ctx: _Context, values: list[dict], Z: np.ndarray, ev: dict, no
     free = _free_values(ctx, X[idx], sub)
     scale = np.maximum(1.0, np.max(np.abs(np.hstack([sub["ends"], free])), axis=1))
     disc = discretization_batch(nlp, X[idx], Lam[idx], PV[idx], sub, norm[idx], scale)
-    cond, moves = roundoff_batch(nlp, sub["r"], sub["K"], Lam[idx], ell[idx], X[idx])
+    cond, moves = roundoff_batch(nlp, sub["r"], sub["K"], Lam[idx], ell[idx], X[idx], sub.get("Y"))
     share = (time.perf_counter() - t0) / len(values)  # the batch's wall time, shared by its points
     total = np.maximum(disc, cond)
     ok = np.isfinite(total) & (True if ctx.error_tol is None else total <= ctx.error_tol)
@@ -494,7 +572,8 @@ class _Run:
         # depend on varied parameters); others are configured point by point
         self.same = [v is not None and (numeric or configure(ctx.scene, v, ctx.vary).key() == key) for v in values]
         width = len(ctx.nlp.structure.numeric)
-        self.pv = np.array([np.full(width, np.nan) if v is None else ctx.nlp.pvec(v) for v in values]).reshape(-1, width)
+        self.pv = np.array([np.full(width, np.nan) if v is None else ctx.nlp.pvec(v)
+                            for v in values]).reshape(-1, width)
         self.dense = ctx.nlp.nx + ctx.nlp.ng <= DENSE_MAX
 
     def single(self, i: int, prev: Solution | None) -> None:
@@ -572,7 +651,8 @@ class _Run:
         idx = [lane.points[pos] for lane, pos in todo]
         Z0 = _predict([lane.history for lane, _ in todo], np.array([lane.t[pos] for lane, pos in todo]))
         PV = self.pv[idx]
-        Z, ev, norm, its = newton_batch(self.ctx.nlp, Z0, PV, tol=NEWTON_TOL, maxiter=self.ctx.maxiter)
+        Z, ev, norm, its = newton_batch(self.ctx.nlp, Z0, PV, tol=NEWTON_TOL, maxiter=self.ctx.maxiter,
+                                        rows=_reported(self.ctx.nlp)[0] or None)
         sols = certify_batch(self.ctx, [self.values[i] for i in idx], Z, ev, norm, its, t0, PV)
         failed = {id(lane) for (lane, _), sol in zip(todo, sols) if sol is None}
         for lane, _ in todo:

@@ -455,7 +455,7 @@ def certify_batch(ctx: _Context, values: list[dict], Z: np.ndarray, ev: dict, no
     sols: list[Solution | None] = [None] * len(values)
     if not idx.size:
         return sols
-    sub = {k: v[idx] for k, v in ev.items()}
+    sub = ev if idx.size == len(values) else {k: v[idx] for k, v in ev.items()}
     free = _free_values(ctx, X[idx], sub)
     scale = np.maximum(1.0, np.max(np.abs(np.hstack([sub["ends"], free])), axis=1))
     disc = discretization_batch(nlp, X[idx], Lam[idx], PV[idx], sub, norm[idx], scale)
@@ -463,21 +463,24 @@ def certify_batch(ctx: _Context, values: list[dict], Z: np.ndarray, ev: dict, no
     share = (time.perf_counter() - t0) / len(values)  # the batch's wall time, shared by its points
     total = np.maximum(disc, cond)
     ok = np.isfinite(total) & (True if ctx.error_tol is None else total <= ctx.error_tol)
-    for k in np.nonzero(ok)[0]:
+    keep = np.nonzero(ok)[0]
+    floats = zip(keep.tolist(), *(a[keep].tolist() for a in (norm[idx], its[idx], disc, cond, total, sub["energy"],
+                                                              ell[idx])))
+    for k, res, it, d, c, tot, energy, length in floats:  # Python floats: as the single solve's fields
         b = idx[k]
-        cert = Certificate(kkt_residual=float(norm[b]), status="converged", method="stationary",
-                           iterations=int(its[b]), solve_time_s=share, discretization=float(disc[k]),
-                           roundoff=float(cond[k]), error_estimate=float(total[k]), roundoff_moves=moves[k])
-        sol = Solution.build(nlp, ctx.structure, values[b], X[b], Lam[b], float(sub["energy"][k]), cert, ctx.vary)
-        sol.__dict__["_geom"] = (sub["starts"][k], sub["lengths"][k], float(ell[b]))
+        cert = Certificate(kkt_residual=res, status="converged", method="stationary", iterations=it,
+                           solve_time_s=share, discretization=d, roundoff=c, error_estimate=tot,
+                           roundoff_moves=moves[k])
+        sol = Solution.build(nlp, ctx.structure, values[b], X[b], Lam[b], energy, cert, ctx.vary)
+        sol.__dict__["_geom"] = (sub["starts"][k], sub["lengths"][k], length)
         sol.__dict__["_ends"] = sub["ends"][k]
         sols[b] = sol
     return sols
 
 
 def _predict(histories: list[list[tuple[float, np.ndarray]]], t: np.ndarray) -> np.ndarray:
-    """Predictors (B, n): for each point the Lagrange polynomial through the last (up to 3) solved points of
-    its lane (`histories[b]`), at its arc parameter t[b]."""
+    """Predictors (B, n): for each point the Lagrange polynomial through the last (up to HISTORY) solved points
+    of its lane (`histories[b]`), at its arc parameter t[b]."""
     out = np.empty((len(t), histories[0][-1][1].size))
     sizes = np.array([min(HISTORY, len(h)) for h in histories])
     for h in np.unique(sizes):

@@ -478,15 +478,15 @@ def certify_batch(ctx: _Context, values: list[dict], Z: np.ndarray, ev: dict, no
     return sols
 
 
-def _predict(histories: list[list[tuple[float, np.ndarray]]], t: np.ndarray) -> np.ndarray:
+def _predict(lanes: list[_Lane], t: np.ndarray) -> np.ndarray:
     """Predictors (B, n): for each point the Lagrange polynomial through the last (up to HISTORY) solved points
-    of its lane (`histories[b]`), at its arc parameter t[b]."""
-    out = np.empty((len(t), histories[0][-1][1].size))
-    sizes = np.array([min(HISTORY, len(h)) for h in histories])
+    of its lane (`lanes[b]`, their order immaterial), at its arc parameter t[b]."""
+    out = np.empty((len(t), lanes[0].zs.shape[1]))
+    sizes = np.array([min(HISTORY, lane.count) for lane in lanes])
     for h in np.unique(sizes):
         sel = np.nonzero(sizes == h)[0]
-        ts = np.array([[p[0] for p in histories[b][-h:]] for b in sel])  # (B, h)
-        zs = np.array([[p[1] for p in histories[b][-h:]] for b in sel])  # (B, h, n)
+        ts = np.array([lanes[b].ts[:h] for b in sel])  # (B, h)
+        zs = np.stack([lanes[b].zs[:h] for b in sel])  # (B, h, n)
         w = np.ones((sel.size, h))
         for j in range(h):
             for m in range(h):
@@ -502,14 +502,24 @@ def _one_line(message: Any) -> str:
 
 @dataclass
 class _Lane:
-    """One lane: its points (flat indices), their arc parameters and the solved history."""
+    """One lane: its points (flat indices), their arc parameters and the solved history (the last HISTORY
+    solved points, a ring: ts their arc parameters, zs their [x, λ]; count: points solved so far)."""
 
     points: list[int]
     t: list[float]
-    history: list[tuple[float, np.ndarray]] = field(default_factory=list)
+    ts: np.ndarray = field(default_factory=lambda: np.zeros(HISTORY))
+    zs: np.ndarray | None = None
+    count: int = 0
     last: Solution | None = None
     next: int = 0  # position of the next point to solve
     block: int = 1  # points predicted at once: doubled after a round the batch certified, reset on a failure
+
+    def add(self, t: float, z: np.ndarray, sol: Solution) -> None:
+        if self.zs is None:
+            self.zs = np.empty((HISTORY, z.size))
+        self.ts[self.count % HISTORY], self.zs[self.count % HISTORY] = t, z
+        self.count += 1
+        self.last = sol
 
 
 @dataclass
@@ -598,19 +608,19 @@ class _Run:
         self.solutions[i], self.starts[i], self.messages[i] = sol, start, ""
 
     def lanes(self, lines: list[list[int]]) -> None:
-        """Solve every line (flat indices) warm along it; the lines' first points as a lane of their own."""
+        """Solve every line (flat indices) warm along it; the lines' first points as a lane of their own, first
+        (joining the lines' rounds as it goes saves no round: the lines' blocks then start small)."""
         if len(lines) > 1:
             self.lanes([[line[0] for line in lines]])
-        lanes = []
-        for line in lines:
-            t = np.concatenate([[0.0], np.cumsum(self._steps(line))])
-            lane = _Lane(line, list(t))
-            if len(lines) > 1:
-                self._append(lane, 0)
-                lane.next = 1
-            lanes.append(lane)
+        lanes = [self._lane(line) for line in lines]
+        for lane in lanes if len(lines) > 1 else ():
+            self._append(lane, 0)
+            lane.next = 1
         while self._round(lanes):
             pass
+
+    def _lane(self, line: list[int]) -> _Lane:
+        return _Lane(line, np.concatenate([[0.0], np.cumsum(self._steps(line))]).tolist())
 
     def _steps(self, line: list[int]) -> np.ndarray:
         """The distances of consecutive points of a line in parameter space (1 next to a refused point)."""
@@ -621,9 +631,7 @@ class _Run:
         """Point pos of the lane into its history (z: its [x, λ], where at hand), where it was solved."""
         sol = self.solutions[lane.points[pos]]
         if sol is not None:
-            lane.history.append((lane.t[pos], np.concatenate([sol.x, sol.lam]) if z is None else z))
-            del lane.history[:-HISTORY]
-            lane.last = sol
+            lane.add(lane.t[pos], np.concatenate([sol.x, sol.lam]) if z is None else z, sol)
 
     def _round(self, lanes: list[_Lane]) -> bool:
         """One round: the next point(s) of every unfinished lane, batched where a lane has a predictor."""
@@ -639,7 +647,7 @@ class _Run:
                 lane.next += 1
                 if self.values[i] is None:
                     continue  # refused before any solve
-                if not lane.history or not self.same[i] or not self.dense:  # the single solve
+                if not lane.count or not self.same[i] or not self.dense:  # the single solve
                     self.single(i, lane.last if self.same[i] else None)
                     self._append(lane, pos)
                     break
@@ -652,7 +660,7 @@ class _Run:
     def _batch(self, todo: list[tuple[_Lane, int]]) -> None:
         t0 = time.perf_counter()
         idx = [lane.points[pos] for lane, pos in todo]
-        Z0 = _predict([lane.history for lane, _ in todo], np.array([lane.t[pos] for lane, pos in todo]))
+        Z0 = _predict([lane for lane, _ in todo], np.array([lane.t[pos] for lane, pos in todo]))
         PV = self.pv[idx]
         Z, ev, norm, its = newton_batch(self.ctx.nlp, Z0, PV, tol=NEWTON_TOL, maxiter=self.ctx.maxiter,
                                         rows=_reported(self.ctx.nlp)[0] or None)

@@ -298,10 +298,17 @@ def _quantities(nlp: NLP, X: np.ndarray, ev: dict, ell: np.ndarray, escale: np.n
     return np.column_stack([free, ev["ends"], ev["chord"] / ell[:, None], ev["energy"] / escale])
 
 
-def _companion(nlp: NLP, cnlp: NLP, X, Lam, PV, res0) -> tuple[np.ndarray, dict, np.ndarray]:
-    """`certificate._companion_from` at B points: (xc (B, nxc), its extras_batch, converged mask)."""
+def _companion(nlp: NLP, cnlp: NLP, X, Lam, PV, res0, shift: np.ndarray | None = None):
+    """`certificate._companion_from` at B points: (xc (B, nxc), its extras_batch, converged mask, the offsets
+    of the companions' equilibria [xc, λc] from the transferred points (nan where not converged)). shift:
+    predicted offsets (B, nxc + ng; a row with a nan: none), Newton then starting from the transferred point
+    plus its offset (the same rules; closer, so that one step or none suffices)."""
     Xc = X @ _transfer_operator(nlp, cnlp).T
-    Zc = np.hstack([Xc, Lam])
+    Z0 = np.hstack([Xc, Lam])
+    Zc = Z0.copy()
+    if shift is not None:
+        given = ~np.any(np.isnan(shift), axis=1)
+        Zc[given] += shift[given]
     ev = kkt_batch(cnlp, Zc, PV)
     n0 = np.max(np.abs(ev["r"]), axis=1) if ev["r"].size else np.zeros(len(X))
     ok = n0 <= 10 * res0 + 1e-13
@@ -315,21 +322,23 @@ def _companion(nlp: NLP, cnlp: NLP, X, Lam, PV, res0) -> tuple[np.ndarray, dict,
         Zc[far] = Zf
         ok[far] = res <= 1e-7
     Xc = np.where(ok[:, None], Zc[:, : cnlp.nx], Xc)
-    return Xc, extras_batch(cnlp, Xc, PV), ok
+    return Xc, extras_batch(cnlp, Xc, PV), ok, np.where(ok[:, None], Zc - Z0, np.nan)
 
 
-def discretization_batch(nlp: NLP, X, Lam, PV, ev: dict, res, scale) -> np.ndarray:
+def discretization_batch(nlp: NLP, X, Lam, PV, ev: dict, res, scale, shift: np.ndarray | None = None):
     """`certificate._error_estimate` at B points (the same companions, order credit and floors); `ev` the
-    points' evaluation, res their KKT residuals, scale max(1, |ends|, |free boundaries|)."""
+    points' evaluation, res their KKT residuals, scale max(1, |ends|, |free boundaries|); shift: predicted
+    offsets of the first companion (`_companion`). Returns (the estimates (B,), the first companion's offsets
+    (B, nxc + ng), None without a companion)."""
     mesh = nlp.mesh
     coarse = mesh.companion()
     if coarse is None:
-        return np.full(len(X), np.nan)
+        return np.full(len(X), np.nan), None
     ell, escale = ev["ell"], np.maximum(1.0, np.abs(ev["energy"]))
     floor = _EPS * nlp.nx * scale
     q_fine = _quantities(nlp, X, ev, ell, escale)
     cnlp = get_nlp(nlp.structure, coarse)
-    Xc, evc, ok = _companion(nlp, cnlp, X, Lam, PV, res)
+    Xc, evc, ok, offsets = _companion(nlp, cnlp, X, Lam, PV, res, shift)
     q_coarse = _quantities(cnlp, Xc, evc, ell, escale)
     d1 = np.max(np.abs(q_fine - q_coarse), axis=1)
     est = np.maximum(d1, floor)  # on one interval, or with Δ1 at the round-off level
@@ -339,7 +348,7 @@ def discretization_batch(nlp: NLP, X, Lam, PV, ev: dict, res, scale) -> np.ndarr
         d2 = np.full(len(X), np.nan)
         if coarse.intervals > 1:
             c2 = get_nlp(nlp.structure, coarse.coarsened())
-            X2, ev2, ok2 = _companion(cnlp, c2, Xc, Lam, PV, res)
+            X2, ev2, ok2, _ = _companion(cnlp, c2, Xc, Lam, PV, res)
             q2 = _quantities(c2, X2, ev2, ell, escale)
             d2 = np.where(ok2, np.max(np.abs(q_coarse - q2), axis=1), np.nan)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -350,7 +359,7 @@ def discretization_batch(nlp: NLP, X, Lam, PV, ev: dict, res, scale) -> np.ndarr
         # not yet converging at the credited rate: the single solve also solves on the halved mesh
         # (certificate._refined_estimate); such a point is left to it (inf: not certified here)
         ok = ok & ~(order & ~np.isnan(d2) & (rho < credit))
-    return np.where(ok, est, np.inf)
+    return np.where(ok, est, np.inf), offsets
 
 
 def _reported(nlp: NLP) -> tuple[list[int], list[str], list[str]]:
@@ -437,11 +446,13 @@ def _free_values(ctx: _Context, X: np.ndarray, ev: dict) -> np.ndarray:
 
 
 def certify_batch(ctx: _Context, values: list[dict], Z: np.ndarray, ev: dict, norm, its, t0: float,
-                  PV: np.ndarray | None = None) -> list:
+                  PV: np.ndarray | None = None, shift: np.ndarray | None = None) -> tuple[list, np.ndarray | None]:
     """Solutions (with complete certificates) of the converged points of a batch, None where the batch does
     not certify the point (KKT residual over KKT_TOL, a free boundary on its bound, an error estimate
     over error_tol, a companion that fails): those fall back to the single solve. PV: the points' parameter
-    vectors (B, np), when known (else from `values`)."""
+    vectors (B, np), when known (else from `values`); shift: predicted offsets of the first companion
+    (`_companion`). Returns (the Solutions, the first companion's offsets (B, ·; nan where not certified),
+    None without a companion)."""
     nlp = ctx.nlp
     PV = np.array([nlp.pvec(v) for v in values]) if PV is None else PV
     X, Lam = Z[:, : nlp.nx], Z[:, nlp.nx :]
@@ -455,11 +466,12 @@ def certify_batch(ctx: _Context, values: list[dict], Z: np.ndarray, ev: dict, no
     idx = np.nonzero(good)[0]
     sols: list[Solution | None] = [None] * len(values)
     if not idx.size:
-        return sols
+        return sols, None
     sub = ev if idx.size == len(values) else {k: v[idx] for k, v in ev.items()}
     free = _free_values(ctx, X[idx], sub)
     scale = np.maximum(1.0, np.max(np.abs(np.hstack([sub["ends"], free])), axis=1))
-    disc = discretization_batch(nlp, X[idx], Lam[idx], PV[idx], sub, norm[idx], scale)
+    disc, offsets = discretization_batch(nlp, X[idx], Lam[idx], PV[idx], sub, norm[idx], scale,
+                                         None if shift is None else shift[idx])
     cond, moves = roundoff_batch(nlp, sub["r"], sub["K"], Lam[idx], ell[idx], X[idx], sub.get("Y"))
     share = (time.perf_counter() - t0) / len(values)  # the batch's wall time, shared by its points
     total = np.maximum(disc, cond)
@@ -477,7 +489,12 @@ def certify_batch(ctx: _Context, values: list[dict], Z: np.ndarray, ev: dict, no
         sol.__dict__["_geom"] = (sub["starts"][k], sub["lengths"][k], length)
         sol.__dict__["_ends"] = sub["ends"][k]
         sols[b] = sol
-    return sols
+    if offsets is not None:
+        offsets = np.where(ok[:, None], offsets, np.nan)
+        full = np.full((len(values), offsets.shape[1]), np.nan)
+        full[idx] = offsets
+        offsets = full
+    return sols, offsets
 
 
 def _like(template: Certificate, **fields: Any) -> Certificate:
@@ -488,22 +505,29 @@ def _like(template: Certificate, **fields: Any) -> Certificate:
     return cert
 
 
-def _predict(lanes: list[_Lane], t: np.ndarray) -> np.ndarray:
-    """Predictors (B, n): for each point the Lagrange polynomial through the last (up to HISTORY) solved points
-    of its lane (`lanes[b]`, their order immaterial), at its arc parameter t[b]."""
+def _predict(lanes: list[_Lane], t: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """Predictors for B points: for each the Lagrange polynomial through the last (up to HISTORY) solved points
+    of its lane (`lanes[b]`, their order immaterial) at its arc parameter t[b], of [x, λ] (B, n) and of the
+    first companion's offset (B, ·; nan where a point of that history has none; None where no lane has one)."""
     out = np.empty((len(t), lanes[0].zs.shape[1]))
+    width = next((lane.cs.shape[1] for lane in lanes if lane.cs is not None), None)
+    shift = None if width is None else np.full((len(t), width), np.nan)
     sizes = np.array([min(HISTORY, lane.count) for lane in lanes])
     for h in np.unique(sizes):
         sel = np.nonzero(sizes == h)[0]
         ts = np.array([lanes[b].ts[:h] for b in sel])  # (B, h)
-        zs = np.stack([lanes[b].zs[:h] for b in sel])  # (B, h, n)
         w = np.ones((sel.size, h))
         for j in range(h):
             for m in range(h):
                 if m != j:
                     w[:, j] *= (t[sel] - ts[:, m]) / (ts[:, j] - ts[:, m])
-        out[sel] = np.einsum("bh,bhn->bn", w, zs)
-    return out
+        out[sel] = np.einsum("bh,bhn->bn", w, np.stack([lanes[b].zs[:h] for b in sel]))
+        if shift is not None:
+            cs = [lanes[b].cs for b in sel]
+            has = np.array([c is not None for c in cs])
+            if has.any():
+                shift[sel[has]] = np.einsum("bh,bhn->bn", w[has], np.stack([c[:h] for c in cs if c is not None]))
+    return out, shift
 
 
 def _one_line(message: Any) -> str:
@@ -519,15 +543,22 @@ class _Lane:
     t: list[float]
     ts: np.ndarray = field(default_factory=lambda: np.zeros(HISTORY))
     zs: np.ndarray | None = None
+    cs: np.ndarray | None = None  # the first companion's offsets (certify_batch), a ring as zs
     count: int = 0
     last: Solution | None = None
     next: int = 0  # position of the next point to solve
     block: int = 1  # points predicted at once: doubled after a round the batch certified, reset on a failure
 
-    def add(self, t: float, z: np.ndarray, sol: Solution) -> None:
+    def add(self, t: float, z: np.ndarray, sol: Solution, offset: np.ndarray | None = None) -> None:
+        """A solved point: its arc parameter, [x, λ], Solution and first companion's offset (None: unknown)."""
         if self.zs is None:
             self.zs = np.empty((HISTORY, z.size))
-        self.ts[self.count % HISTORY], self.zs[self.count % HISTORY] = t, z
+        if offset is not None and self.cs is None:
+            self.cs = np.full((HISTORY, offset.size), np.nan)
+        slot = self.count % HISTORY
+        self.ts[slot], self.zs[slot] = t, z
+        if self.cs is not None:
+            self.cs[slot] = np.nan if offset is None else offset
         self.count += 1
         self.last = sol
 
@@ -598,6 +629,7 @@ class _Run:
         self.pv = np.array([np.full(width, np.nan) if v is None else ctx.nlp.pvec(v)
                             for v in values]).reshape(-1, width)
         self.dense = ctx.nlp.nx + ctx.nlp.ng <= DENSE_MAX
+        self.offsets: dict[int, np.ndarray] = {}  # the first companion's offset of each point the batch certified
 
     def single(self, i: int, prev: Solution | None) -> None:
         """Point i by the single solve, as a sweep solves it: stationary from `prev`, else cold."""
@@ -639,9 +671,10 @@ class _Run:
 
     def _append(self, lane: _Lane, pos: int, z: np.ndarray | None = None) -> None:
         """Point pos of the lane into its history (z: its [x, λ], where at hand), where it was solved."""
-        sol = self.solutions[lane.points[pos]]
+        i = lane.points[pos]
+        sol = self.solutions[i]
         if sol is not None:
-            lane.add(lane.t[pos], np.concatenate([sol.x, sol.lam]) if z is None else z, sol)
+            lane.add(lane.t[pos], np.concatenate([sol.x, sol.lam]) if z is None else z, sol, self.offsets.get(i))
 
     def _round(self, lanes: list[_Lane]) -> bool:
         """One round: the next point(s) of every unfinished lane, batched where a lane has a predictor."""
@@ -670,20 +703,22 @@ class _Run:
     def _batch(self, todo: list[tuple[_Lane, int]]) -> None:
         t0 = time.perf_counter()
         idx = [lane.points[pos] for lane, pos in todo]
-        Z0 = _predict([lane for lane, _ in todo], np.array([lane.t[pos] for lane, pos in todo]))
+        Z0, shift = _predict([lane for lane, _ in todo], np.array([lane.t[pos] for lane, pos in todo]))
         PV = self.pv[idx]
         Z, ev, norm, its = newton_batch(self.ctx.nlp, Z0, PV, tol=NEWTON_TOL, maxiter=self.ctx.maxiter,
                                         rows=_reported(self.ctx.nlp)[0] or None)
-        sols = certify_batch(self.ctx, [self.values[i] for i in idx], Z, ev, norm, its, t0, PV)
+        sols, offsets = certify_batch(self.ctx, [self.values[i] for i in idx], Z, ev, norm, its, t0, PV, shift)
         failed = {id(lane) for (lane, _), sol in zip(todo, sols) if sol is None}
         for lane, _ in todo:
             lane.block = 1 if id(lane) in failed else min(LANE_BLOCK, 2 * lane.block)
-        for (lane, pos), i, sol, z in zip(todo, idx, sols, Z):
+        for k, ((lane, pos), i, sol) in enumerate(zip(todo, idx, sols)):
             if sol is not None:
                 self._done(i, sol, "batch")
             else:
                 self.single(i, lane.last)
-            self._append(lane, pos, z if sol is not None else None)
+            if sol is not None and offsets is not None:
+                self.offsets[i] = offsets[k]
+            self._append(lane, pos, Z[k] if sol is not None else None)
 
 
 _CHECKS = threading.local()  # per thread: {scene: its ValuesCheck} (compiled from its 2nd check on: kept)

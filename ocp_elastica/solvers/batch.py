@@ -401,7 +401,7 @@ def roundoff_batch(nlp: NLP, r: np.ndarray, K: np.ndarray, Lam: np.ndarray, ell:
         rho = residual_roundoff(nlp, K, np.hstack([X, Lam]))  # (B, n)
         moves = (np.abs(step) + np.einsum("bnk,bn->bk", np.abs(Y), rho)) * scale
     moves = np.where(np.all(np.isfinite(Y), axis=1), moves, np.inf)
-    return moves.max(axis=1), [dict(zip(names, map(float, m))) for m in moves]
+    return moves.max(axis=1), [dict(zip(names, m)) for m in moves.tolist()]
 
 
 @dataclass
@@ -625,9 +625,10 @@ class _Run:
         # points that set varied numeric parameters only share the structure (configure keeps the terms that
         # depend on varied parameters); others are configured point by point
         self.same = [v is not None and (numeric or configure(ctx.scene, v, ctx.vary).key() == key) for v in values]
-        width = len(ctx.nlp.structure.numeric)
-        self.pv = np.array([np.full(width, np.nan) if v is None else ctx.nlp.pvec(v)
-                            for v in values]).reshape(-1, width)
+        numeric, nan = ctx.nlp.structure.numeric, [math.nan] * len(ctx.nlp.structure.numeric)
+        # nlp.pvec of every point at once (nan rows: refused points)
+        self.pv = np.array([nan if v is None else [v[n] for n in numeric] for v in values],
+                           dtype=float).reshape(-1, len(numeric))
         self.dense = ctx.nlp.nx + ctx.nlp.ng <= DENSE_MAX
         self.offsets: dict[int, np.ndarray] = {}  # the first companion's offset of each point the batch certified
 

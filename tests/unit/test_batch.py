@@ -141,3 +141,70 @@ def test_compiled_evaluation_agrees(tmp_path, monkeypatch):
     assert list(tmp_path.glob("*.so"))
     for a, b in zip(vm.solutions, cc.solutions):
         assert np.max(np.abs(a.x - b.x)) <= 1e-12 and abs(a.error_estimate - b.error_estimate) <= 1e-12
+
+
+def _stack(result):
+    """The fixture's points as stacks: their NLP, [x, λ] (B, n) and parameter vectors (B, np)."""
+    nlp = result.solutions[0].nlp
+    Z = np.array([np.concatenate([s.x, s.lam]) for s in result.solutions])
+    PV = np.array([nlp.pvec(s.params) for s in result.solutions])
+    return nlp, Z, PV
+
+
+def test_residual_alone_and_round_off_columns_of_the_batched_newton(result):
+    """The residual-only evaluation is the KKT residual of the single solve's evaluation (nlp.eval_kkt); from
+    perturbed starts the batched Newton returns the equilibria to 1e-10, K⁻¹E for the reported rows of a
+    K within the last step of the solution: against numpy's solve with K evaluated at the solution, 1e-6."""
+    from ocp_elastica.solvers import batch
+
+    nlp, Z, PV = _stack(result)
+    start = Z + 1e-4 * np.cos(np.arange(Z.size)).reshape(Z.shape)
+    r_alone = batch.residual_batch(nlp, start, PV)
+    for b in range(len(Z)):
+        r_single, _ = nlp.eval_kkt(start[b, : nlp.nx], start[b, nlp.nx :], PV[b])
+        assert np.max(np.abs(r_alone[b] - np.ravel(r_single))) <= 1e-13
+    rows = batch._reported(nlp)[0]
+    Zn, ev, norm, its = batch.newton_batch(nlp, start, PV, tol=batch.NEWTON_TOL, rows=rows)
+    assert np.all(norm <= 1e-12) and np.all(its >= 2) and np.max(np.abs(Zn - Z)) <= 1e-10
+    E = np.zeros((Z.shape[1], len(rows)))
+    E[rows, np.arange(len(rows))] = 1.0
+    for b in range(len(Z)):
+        _, K = nlp.eval_kkt(Zn[b, : nlp.nx], Zn[b, nlp.nx :], PV[b])
+        Y = np.linalg.solve(np.asarray(K.todense() if hasattr(K, "todense") else K), E)
+        assert np.max(np.abs(ev["Y"][b] - Y)) <= 1e-6 * np.max(np.abs(Y))
+        assert np.max(np.abs(ev["r"][b] - batch.residual_batch(nlp, Zn[b : b + 1], PV[b : b + 1])[0])) == 0.0
+
+
+def test_batched_round_off_part_is_the_single_estimate(result):
+    """The batch's round-off part (K of the last Newton step) against certificate._roundoff_estimate, which
+    evaluates K at the solution itself: the same to 1e-6 relative at every point."""
+    from ocp_elastica.solvers.certificate import _roundoff_estimate
+
+    for sol in result.solutions:
+        worst, moves = _roundoff_estimate(sol.nlp, sol)
+        assert abs(sol.certificate.roundoff - worst) <= 1e-6 * worst
+        assert moves.keys() == sol.certificate.roundoff_moves.keys()
+
+
+def test_predicted_companion_offsets_give_the_same_companions(result):
+    """The companion's Newton from the lane's predicted offset finds the equilibrium it finds from the
+    transferred point (to 1e-12), in one step or none; a nan offset row starts from the transferred point."""
+    from ocp_elastica.solvers import batch
+    from ocp_elastica.solvers.cache import get_nlp
+
+    nlp, Z, PV = _stack(result)
+    cnlp = get_nlp(nlp.structure, nlp.mesh.companion())
+    X, Lam, res = Z[:, : nlp.nx], Z[:, nlp.nx :], np.full(len(Z), 1e-13)
+    Xc, _, ok, offsets = batch._companion(nlp, cnlp, X, Lam, PV, res)
+    assert ok.all() and np.all(np.isfinite(offsets))
+    shift = offsets * (1 + 1e-3 * np.sin(np.arange(offsets.size)).reshape(offsets.shape))  # a near prediction
+    shift[0] = np.nan
+    calls = []
+    real = batch.newton_batch
+    try:
+        batch.newton_batch = lambda *a, **k: calls.append(len(a[1])) or real(*a, **k)
+        Xs, _, oks, _ = batch._companion(nlp, cnlp, X, Lam, PV, res, shift)
+    finally:
+        batch.newton_batch = real
+    assert oks.all() and np.max(np.abs(Xs - Xc)) <= 1e-12
+    assert sum(calls) <= 1  # Newton iterations only where the start is not already within one step (row 0)

@@ -16,7 +16,9 @@ The toolkit's mesh is the coarsest (fewest unknowns) whose own error estimate ce
 point of the grid, chosen before timing. Accuracy, point by point: the batch against single solves (cold,
 same mesh) and every contender against the quadrature (4.201)₁ + (4.203). Points/s per core: one process,
 BLAS on one thread. Run: `python benchmarks/sweeps.py [--rounds 7] [--run 1]`; `--breakdown`: the CPU
-time of the compiled batch and of its per-point validation alone (mesh 2 × 8).
+time of the compiled batch and of its per-point validation alone (mesh 2 × 8); `--base CHECKOUT`: also
+another checkout's `solve_batch` (e.g. main's, imported as a second package, benchmarks/warm_compare.py),
+interleaved with this one's, and the CPU-time ratio base/this of each round (medians with min–max).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ import os
 import platform
 import time
 from pathlib import Path
+from typing import Any
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
@@ -102,9 +105,10 @@ def accuracy(res, lines, mesh, refs) -> dict:
     return {"vs_single": d_single, "vs_quadrature": d_ref, "estimate_max": max(est)}
 
 
-def interleaved(fns: dict, rounds: int) -> dict[str, dict[str, dict[str, float]]]:
+def interleaved(fns: dict, rounds: int) -> dict[str, dict[str, Any]]:
     """Each contender once per round, in turn (one warm-up round first): stats of the wall time and of the
-    process CPU time (time.process_time: what the process itself used, the per-core cost on a shared machine)."""
+    process CPU time (time.process_time: what the process itself used, the per-core cost on a shared machine),
+    and the CPU time of every round ('cpu_rounds')."""
     for fn in fns.values():
         fn()
     wall: dict[str, list[float]] = {k: [] for k in fns}
@@ -115,7 +119,7 @@ def interleaved(fns: dict, rounds: int) -> dict[str, dict[str, dict[str, float]]
             fn()
             wall[k].append(time.perf_counter() - t0)
             cpu[k].append(time.process_time() - c0)
-    return {k: {"wall": stats(wall[k]), "cpu": stats(cpu[k])} for k in fns}
+    return {k: {"wall": stats(wall[k]), "cpu": stats(cpu[k]), "cpu_rounds": cpu[k]} for k in fns}
 
 
 def breakdown(lines, mesh: oe.Mesh, rounds: int) -> None:
@@ -138,6 +142,7 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=7)
     ap.add_argument("--run", default="1")
     ap.add_argument("--breakdown", action="store_true", help="only: CPU of the batch and of its validation")
+    ap.add_argument("--base", help="another checkout (e.g. main's): its solve_batch interleaved with this one's")
     args = ap.parse_args()
     axes, lines = grid()
     if args.breakdown:
@@ -161,12 +166,37 @@ def main() -> None:
                                                workers=1, batch=False),
         f"solve_bvp warm along lines (tol {tol:g})": lambda: bvp_grid(lines, tol),
     }
+    if args.base:
+        fns.update(base_contenders(args.base, lines, n, d))
     st = interleaved(fns, args.rounds)
     summary = {"grid": AXES, "base": BASE, "points": len(flat), "mesh": {"intervals": n, "degree": d},
                "meshes_tried": tried, "compile_s": compile_s, "bvp_tol": tol, "bvp_worst_error": bvp_worst,
                "accuracy": acc, "fallbacks": res.fallbacks, "batched": res.batched, "rounds": args.rounds,
-               "times": st, "machine": platform.platform(), "load": os.getloadavg()}
+               "times": st, "machine": platform.platform(), "load": os.getloadavg(),
+               "base_ratios": base_ratios(st) if args.base else {}, "base_checkout": args.base}
     write(summary, args.run)
+
+
+def base_contenders(checkout: str, lines, n: int, d: int) -> dict:
+    """The other checkout's solve_batch (VM and compiled) on the same grid and mesh, its C code compiled first."""
+    from warm_compare import load_base
+
+    pk = load_base(checkout)
+    mesh = pk.Mesh.uniform(n, d)
+    out = {"base: solve_batch": lambda: pk.solve_batch("peel", lines, BASE, mesh=mesh, error_tol=TARGET),
+           "base: solve_batch, compiled": lambda: pk.solve_batch("peel", lines, BASE, mesh=mesh, error_tol=TARGET,
+                                                                 compiled=True)}
+    out["base: solve_batch, compiled"]()
+    return out
+
+
+def base_ratios(st: dict) -> dict[str, dict[str, float]]:
+    """CPU time base / this checkout, round by round (the rounds interleaved): stats per solve_batch mode."""
+    out = {}
+    for mode in ("solve_batch", "solve_batch, compiled"):
+        r = np.array(st[f"base: {mode}"]["cpu_rounds"]) / np.array(st[mode]["cpu_rounds"])
+        out[mode] = stats(list(r))
+    return out
 
 
 def write(s: dict, run: str) -> None:
@@ -198,6 +228,9 @@ def write(s: dict, run: str) -> None:
               f"(its largest estimate {a['estimate_max']:.1e}); solve_bvp at tol {s['bvp_tol']:g} ≤ "
               f"{s['bvp_worst_error']:.1e}. Points the batch certified: {s['batched']}, fallbacks to the single "
               f"solve: {s['fallbacks']}."]
+    for mode, r in s.get("base_ratios", {}).items():
+        lines.append(f"\n{mode}: CPU time of the base checkout ({s['base_checkout']}) / this one, round by round: "
+                     f"{r['median']:.2f} ({r['min']:.2f}–{r['max']:.2f}).")
     (HERE / "results" / f"sweeps_run{run}.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

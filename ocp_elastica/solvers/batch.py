@@ -1,15 +1,21 @@
 """Batched solves: many parameter points of one structure at once (`ocp_elastica.solve_batch`).
 
 The points come in *lanes* (lines of a grid, or one list in order): along a lane every point is
-warm-started by a predictor, the Lagrange polynomial through the last (up to three) points solved on
-it, in the lane's arc parameter (the cumulative distance of the numeric parameter vectors). The points
-of a round (the next point of every lane, or the next few of a single lane) are solved together: the
-KKT residual and matrix of the NLP evaluated for all of them by one `casadi.Function.map` call, the
-Newton steps by one stacked dense solve (`numpy.linalg.solve` on a (B, n, n) stack; full steps, a point
-stops when its residual no longer decreases). The certificate is batched the same way: the KKT
-residual, the discretization part of the error estimate (the companion meshes' Newton steps, mapped and
-stacked, the same rules as `certificate._error_estimate`) and its round-off part (K⁻¹ applied to the
-reported rows, stacked, as `certificate._roundoff_estimate`).
+warm-started by a predictor, the Lagrange polynomial through the last (up to HISTORY = 4) points solved
+on it, in the lane's arc parameter (the cumulative distance of the numeric parameter vectors). The
+points of a round (the next few points of every lane, up to MAX_BATCH = 128) are solved together: the
+KKT residual and matrix of the NLP evaluated for all of them by one `casadi.Function.map` call (common
+subexpressions shared, `casadi.cse`), the Newton steps by one stacked dense solve (`numpy.linalg.solve`
+on a (B, n, n) stack; full steps to ‖r‖∞ ≤ 1e-13 or the round-off floor, a point stops when its
+residual no longer decreases). A step from a residual under 1e-6 is expected to be the last: its end is
+evaluated without K (the residual alone, a third of the work) and its stacked solve also gives K⁻¹E for
+the reported rows, so the round-off part reads the KKT matrix of the last Newton step (a point within
+that step of the solution: the same estimate to ~1e-8 relative). The certificate is batched the same
+way: the KKT residual, the discretization part of the error estimate (the companion meshes' Newton
+steps, mapped and stacked, the same rules as `certificate._error_estimate`; the first companion's Newton
+starts from the transferred point plus the offset of the companion's equilibrium predicted along the
+lane, so that one step or none suffices) and its round-off part (K⁻¹ applied to the reported rows, as
+`certificate._roundoff_estimate`).
 
 A point the batch does not certify (Newton not converged, a free boundary on its bound, an error
 estimate over error_tol, a companion that fails) falls back to the single solve exactly as a sweep
@@ -17,7 +23,8 @@ solves it: `solve(method='stationary')` from the lane's last solution, then a co
 (`BatchResult.fallbacks`) and recorded (`BatchResult.starts`). A point that `solve` refuses (bad or
 inadmissible parameters, no equilibrium) gets the single solve's one-line message. The first point of
 each lane is the next point of the lane of first points (a grid's first column), whose own first
-point is solved cold: one cold solve per grid.
+point is solved cold: one cold solve per grid. The scene's checks of the points (ValuesCheck) are kept
+per thread across calls.
 """
 
 from __future__ import annotations

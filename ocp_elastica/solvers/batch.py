@@ -252,25 +252,27 @@ class _Newton:
         Zt = (self.Z if every else self.Z[idx]) + D[..., 0]
         finite = np.all(np.isfinite(Zt), axis=1)
         Zt[~finite] = 0.0
-        rt, P, full = np.empty_like(r), self.PV if every else self.PV[idx], ~last
-        if full.any():
-            evf = kkt_batch(self.nlp, Zt[full], P[full])
-            rt[full] = evf["r"]
-        if last.any():
-            rt[last] = residual_batch(self.nlp, Zt[last], P[last])
+        P = self.PV if every else self.PV[idx]
+        rt, Kf = self._evaluate(Zt, P, last)
         with np.errstate(invalid="ignore"):
             nt = np.where(finite, np.max(np.abs(rt), axis=1), np.inf)
             ok = np.isfinite(nt) & (nt < (1 - 1e-4) * n0)
         floor = ok & (n0 < 1e-9) & (nt > 0.5 * n0)
         if self.E is not None and rhs.shape[2] > 1:  # factorized from each point's K (accepted or not)
-            sel = idx[last]
-            self.ev["Y"][sel], self.fresh[sel] = D[last, :, 1:], True
-        acc = idx[ok]
-        self.Z[acc], self.norm[acc], ev["r"][acc], self.its[acc] = Zt[ok], nt[ok], rt[ok], self.its[acc] + 1
-        if full.any():
-            ev["K"][idx[ok & full]] = evf["K"][(ok & full)[full]]
-        if self.E is not None:
-            self.fresh[idx[ok & full]] = False
+            self._keep("Y", idx, last, D[:, :, 1:], every and last.all())
+            self.fresh[idx[last]] = True
+        if every and ok.all():  # the common case: rebound, not copied
+            self.Z, self.norm, ev["r"] = Zt, nt, rt
+            self.its += 1
+        else:
+            acc = idx[ok]
+            self.Z[acc], self.norm[acc], ev["r"][acc], self.its[acc] = Zt[ok], nt[ok], rt[ok], self.its[acc] + 1
+        upd = ok & ~last
+        if upd.any():
+            sub = upd[~last]
+            self._keep("K", idx, upd, Kf if sub.all() else Kf[sub], every and upd.all())
+            if self.E is not None:
+                self.fresh[idx[upd]] = False
         go = (nt[ok] > tol) & ~floor[ok]
         more = ok & last
         more[ok] = more[ok] & go  # went on after a step evaluated without K: its K now
@@ -278,7 +280,27 @@ class _Newton:
             ev["K"][idx[more]] = kkt_batch(self.nlp, Zt[more], P[more])["K"]
             if self.E is not None:
                 self.fresh[idx[more]] = False
-        return acc, go
+        return idx[ok], go
+
+    def _evaluate(self, Zt: np.ndarray, P: np.ndarray, last: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """At the trial points: r, and K of those not at their expected last step (rows of ~last; None)."""
+        if last.all():
+            return residual_batch(self.nlp, Zt, P), None
+        if not last.any():
+            evf = kkt_batch(self.nlp, Zt, P)
+            return evf["r"], evf["K"]
+        full = ~last
+        rt = np.empty((len(Zt), self.ev["r"].shape[1]))
+        evf = kkt_batch(self.nlp, Zt[full], P[full])
+        rt[full], rt[last] = evf["r"], residual_batch(self.nlp, Zt[last], P[last])
+        return rt, evf["K"]
+
+    def _keep(self, key: str, idx: np.ndarray, mask: np.ndarray, values: np.ndarray, whole: bool) -> None:
+        """ev[key] at the points idx[mask] from `values` (rows of mask, or of every point where `whole`)."""
+        if whole:
+            self.ev[key] = values
+        else:
+            self.ev[key][idx[mask]] = values if len(values) == mask.sum() else values[mask]
 
     def finish(self) -> None:
         """Y where it is not from the current K (no step taken, or the last from a large residual)."""

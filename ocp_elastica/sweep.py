@@ -201,7 +201,8 @@ def _run_task(task: dict[str, Any]) -> list[tuple[int, dict[str, Any]]]:
     return solve_lines(task) if "lines" in task else solve_line(task)
 
 
-BATCH_LINES = 16  # grid lines per batched task (fixed: the same tasks, and records, however they are run)
+BATCH_LINES = 32  # grid lines per batched task (fixed: the same tasks, and records, however they are run; 32 lanes
+# of 4 points fill a round of solvers.batch.MAX_BATCH = 128, each task pays one cold solve)
 
 
 def _batched_tasks(tasks: list[dict]) -> list[dict]:

@@ -1,15 +1,21 @@
 """Batched solves: many parameter points of one structure at once (`ocp_elastica.solve_batch`).
 
 The points come in *lanes* (lines of a grid, or one list in order): along a lane every point is
-warm-started by a predictor, the Lagrange polynomial through the last (up to three) points solved on
-it, in the lane's arc parameter (the cumulative distance of the numeric parameter vectors). The points
-of a round (the next point of every lane, or the next few of a single lane) are solved together: the
-KKT residual and matrix of the NLP evaluated for all of them by one `casadi.Function.map` call, the
-Newton steps by one stacked dense solve (`numpy.linalg.solve` on a (B, n, n) stack; full steps, a point
-stops when its residual no longer decreases). The certificate is batched the same way: the KKT
-residual, the discretization part of the error estimate (the companion meshes' Newton steps, mapped and
-stacked, the same rules as `certificate._error_estimate`) and its round-off part (K⁻¹ applied to the
-reported rows, stacked, as `certificate._roundoff_estimate`).
+warm-started by a predictor, the Lagrange polynomial through the last (up to HISTORY = 4) points solved
+on it, in the lane's arc parameter (the cumulative distance of the numeric parameter vectors). The
+points of a round (the next few points of every lane, up to MAX_BATCH = 128) are solved together: the
+KKT residual and matrix of the NLP evaluated for all of them by one `casadi.Function.map` call (common
+subexpressions shared, `casadi.cse`), the Newton steps by one stacked dense solve (`numpy.linalg.solve`
+on a (B, n, n) stack; full steps to ‖r‖∞ ≤ 1e-13 or the round-off floor, a point stops when its
+residual no longer decreases). A step from a residual under 1e-6 is expected to be the last: its end is
+evaluated without K (the residual alone, a third of the work) and its stacked solve also gives K⁻¹E for
+the reported rows, so the round-off part reads the KKT matrix of the last Newton step (a point within
+that step of the solution: the same estimate to ~1e-8 relative). The certificate is batched the same
+way: the KKT residual, the discretization part of the error estimate (the companion meshes' Newton
+steps, mapped and stacked, the same rules as `certificate._error_estimate`; the first companion's Newton
+starts from the transferred point plus the offset of the companion's equilibrium predicted along the
+lane, so that one step or none suffices) and its round-off part (K⁻¹ applied to the reported rows, as
+`certificate._roundoff_estimate`).
 
 A point the batch does not certify (Newton not converged, a free boundary on its bound, an error
 estimate over error_tol, a companion that fails) falls back to the single solve exactly as a sweep
@@ -17,7 +23,8 @@ solves it: `solve(method='stationary')` from the lane's last solution, then a co
 (`BatchResult.fallbacks`) and recorded (`BatchResult.starts`). A point that `solve` refuses (bad or
 inadmissible parameters, no equilibrium) gets the single solve's one-line message. The first point of
 each lane is the next point of the lane of first points (a grid's first column), whose own first
-point is solved cold: one cold solve per grid.
+point is solved cold: one cold solve per grid. The scene's checks of the points (ValuesCheck) are kept
+per thread across calls.
 """
 
 from __future__ import annotations
@@ -48,9 +55,12 @@ from .threads import limited
 from .transfer import transfer_x
 
 _EPS = np.finfo(float).eps
-MAX_BATCH = 64  # points per mapped evaluation (padded to a power of two: few Functions per NLP)
-LANE_BLOCK = 8  # points of one lane predicted at once when there are too few lanes to fill a batch
+MAX_BATCH = 128  # points per mapped evaluation (padded to a power of two: few Functions per NLP)
+LANE_BLOCK = 16  # points of one lane predicted at once when there are too few lanes to fill a batch
 DENSE_MAX = 400  # KKT rows up to which points are batched (dense stacks); larger systems: the single solve
+HISTORY = 4  # solved points of a lane its predictor interpolates (the Lagrange polynomial of degree HISTORY - 1)
+NEWTON_TOL = 1e-13  # the batched Newton stops at ‖r‖∞ ≤ NEWTON_TOL or at the round-off floor (a step that no longer
+# halves the residual): to round-off, so that the certificate (its companions start from the point) is the cold solve's
 
 
 # -- mapped evaluation -----------------------------------------------------------------------------------
@@ -65,7 +75,7 @@ def _extras(nlp: NLP):
     f, _ = nlp.fg(nlp.x, nlp.p)
     starts, lengths, ell = nlp.geometry(nlp.x, nlp.p)
     outs = [f, nlp.ends(nlp.x, nlp.p), nlp.chord(nlp.x, nlp.p), starts, lengths, ell]
-    return ca.Function("batch_extras", [nlp.x, nlp.p], [ca.densify(o) for o in outs])
+    return ca.Function("batch_extras", [nlp.x, nlp.p], ca.cse([ca.densify(o) for o in outs]))
 
 
 _MODE = threading.local()  # whether this thread's solve_batch evaluates compiled code (solve_batch(compiled=...))
@@ -85,19 +95,31 @@ def _kkt_dense(nlp: NLP):
 
     lam = ca.SX.sym("lam", nlp.ng)
     r, K = nlp.kkt(nlp.x, lam, nlp.p)
-    return ca.Function("batch_kkt", [nlp.x, lam, nlp.p], [r, ca.densify(K)])
+    # common subexpressions of r and K shared (~30 % fewer instructions; the same operations on the same inputs)
+    return ca.Function("batch_kkt", [nlp.x, lam, nlp.p], ca.cse([r, ca.densify(K)]))
+
+
+def _residual(nlp: NLP):
+    """(x, λ, p) ↦ r: the KKT residual alone (~1/3 of the instructions of r and K), where K is not needed."""
+    import casadi as ca
+
+    lam = ca.SX.sym("lam", nlp.ng)
+    return ca.Function("batch_residual", [nlp.x, lam, nlp.p], ca.cse([nlp.kkt(nlp.x, lam, nlp.p)[0]]))
+
+
+_BUILDERS = {"kkt": _kkt_dense, "r": _residual, "extras": _extras}
 
 
 def _mapped(nlp: NLP, what: str, size: int) -> Buffered:
-    """The NLP's KKT Function ('kkt') or the certificate's values ('extras') mapped over `size` points,
-    compiled to C where this solve_batch asks for it (cached on the NLP)."""
+    """The NLP's KKT Function ('kkt'), its residual alone ('r') or the certificate's values ('extras') mapped
+    over `size` points, compiled to C where this solve_batch asks for it (cached on the NLP)."""
     table = nlp.__dict__.setdefault("_batch_functions", {})
     compiled = getattr(_MODE, "compiled", False)
     fn = table.get((what, size, compiled))
     if fn is None:
         with SYMBOLIC:
             if (what, compiled) not in table:
-                base = _kkt_dense(nlp) if what == "kkt" else _extras(nlp)
+                base = _BUILDERS[what](nlp)
                 table[(what, compiled)] = (_compiled(base) if compiled else None) or base
             fn = table[(what, size, compiled)] = Buffered(table[(what, compiled)].map(size))
     return fn
@@ -120,7 +142,13 @@ def kkt_batch(nlp: NLP, Z: np.ndarray, PV: np.ndarray) -> dict[str, np.ndarray]:
     PV (B, np), by one mapped evaluation (padded to a power of two)."""
     r, kd = _call(nlp, "kkt", [Z[:, : nlp.nx], Z[:, nlp.nx :], PV])
     n = nlp.nx + nlp.ng
-    return {"r": r, "K": kd.reshape(-1, n, n).transpose(0, 2, 1)}  # (column-major per point)
+    # column-major per point; made contiguous (the stacked solves read it ~15 % faster than the transposed view)
+    return {"r": r, "K": np.ascontiguousarray(kd.reshape(-1, n, n).transpose(0, 2, 1))}
+
+
+def residual_batch(nlp: NLP, Z: np.ndarray, PV: np.ndarray) -> np.ndarray:
+    """KKT residuals r (B, n) at B points Z = [x, λ], parameters PV, by one mapped evaluation (no K)."""
+    return _call(nlp, "r", [Z[:, : nlp.nx], Z[:, nlp.nx :], PV])[0]
 
 
 def extras_batch(nlp: NLP, X: np.ndarray, PV: np.ndarray) -> dict[str, np.ndarray]:
@@ -147,35 +175,117 @@ def _stacked_solve(K: np.ndarray, R: np.ndarray) -> np.ndarray:
     return out[..., 0] if vec else out
 
 
-def newton_batch(nlp: NLP, Z: np.ndarray, PV: np.ndarray, tol: float = 1e-12, maxiter: int = 8):
+LAST_STEP_BELOW = 1e-6  # a Newton step from a residual under this is expected to be the last (r² ≪ NEWTON_TOL)
+
+
+def newton_batch(nlp: NLP, Z: np.ndarray, PV: np.ndarray, tol: float = 1e-12, maxiter: int = 8,
+                 rows: Sequence[int] | None = None, ev: dict | None = None):
     """Full Newton steps on the KKT systems of B points at once, as `newton._newton` (without its line
     search): a point stops at ‖r‖∞ ≤ tol, at the round-off floor (a step that no longer halves a residual
-    below 1e-9), or when a step does not decrease its residual. Returns (Z, {r, K} at Z (kkt_batch),
-    ‖r‖∞, iterations)."""
-    Z = np.array(Z, dtype=float)
-    ev = kkt_batch(nlp, Z, PV)
-    norm = np.max(np.abs(ev["r"]), axis=1)
-    its = np.zeros(Z.shape[0], dtype=int)
-    active = norm > tol
+    below 1e-9), or when a step does not decrease its residual. Returns (Z, ev, ‖r‖∞, iterations) with
+    ev = {r: at Z, K: the KKT matrix of the last step taken (at the point it started from; at Z where no
+    step was taken)}, and ev['Y'] = K⁻¹ E (B, n, k) for the unit columns E of `rows`, from that K's
+    factorization. A step from a residual under LAST_STEP_BELOW is evaluated without K (r alone) and
+    solved with E: K at the final point is never evaluated (a point that goes on gets it evaluated).
+    ev: the evaluation at Z (kkt_batch) where it is at hand."""
+    st = _Newton(nlp, np.array(Z, dtype=float), PV, rows, ev)
+    active = st.norm > tol
     for _ in range(maxiter):
         idx = np.nonzero(active)[0]
         if not idx.size:
             break
-        Zt = Z[idx] + _stacked_solve(ev["K"][idx], -ev["r"][idx])
-        finite = np.all(np.isfinite(Zt), axis=1)
-        evt = kkt_batch(nlp, np.where(finite[:, None], Zt, 0.0), PV[idx])
-        with np.errstate(invalid="ignore"):
-            nt = np.where(finite, np.max(np.abs(evt["r"]), axis=1), np.inf)
-            ok = np.isfinite(nt) & (nt < (1 - 1e-4) * norm[idx])
-        floor = ok & (norm[idx] < 1e-9) & (nt > 0.5 * norm[idx])
-        acc = idx[ok]
-        Z[acc], norm[acc] = Zt[ok], nt[ok]
-        for k in _KKT:
-            ev[k][acc] = evt[k][ok]
-        its[acc] += 1
+        acc, go = st.step(idx, tol)
         active[:] = False
-        active[acc] = (norm[acc] > tol) & ~floor[ok]
-    return Z, ev, norm, its
+        active[acc[go]] = True
+    st.finish()
+    return st.Z, st.ev, st.norm, st.its
+
+
+class _Newton:
+    """The state of `newton_batch`: points Z, their residuals r, the K of each point's next (or last) step
+    and, with `rows`, Y = K⁻¹ E and whether it was factorized from that K (fresh)."""
+
+    def __init__(self, nlp: NLP, Z: np.ndarray, PV: np.ndarray, rows: Sequence[int] | None, ev: dict | None):
+        self.nlp, self.Z, self.PV = nlp, Z, PV
+        self.ev = {k: np.array(v) for k, v in ev.items()} if ev is not None else kkt_batch(nlp, Z, PV)
+        self.norm = np.max(np.abs(self.ev["r"]), axis=1)
+        self.its = np.zeros(len(Z), dtype=int)
+        self.E = None
+        if rows is not None:
+            self.E = np.zeros((Z.shape[1], len(rows)))
+            self.E[list(rows), np.arange(len(rows))] = 1.0
+            self.ev["Y"] = np.full((len(Z), *self.E.shape), np.nan)
+            self.fresh = np.zeros(len(Z), dtype=bool)
+
+    def step(self, idx: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+        """One step at the points idx: (the points whose step was accepted, which of those go on)."""
+        ev, n0 = self.ev, self.norm[idx]
+        last = n0 < LAST_STEP_BELOW
+        every = idx.size == len(self.Z)
+        K, r = (ev["K"], ev["r"]) if every else (ev["K"][idx], ev["r"][idx])
+        rhs = -r[..., None]
+        if self.E is not None and last.any():
+            rhs = np.concatenate([rhs, np.broadcast_to(self.E, (idx.size, *self.E.shape))], axis=2)
+        D = _stacked_solve(K, rhs)
+        Zt = (self.Z if every else self.Z[idx]) + D[..., 0]
+        finite = np.all(np.isfinite(Zt), axis=1)
+        Zt[~finite] = 0.0
+        P = self.PV if every else self.PV[idx]
+        rt, Kf = self._evaluate(Zt, P, last)
+        with np.errstate(invalid="ignore"):
+            nt = np.where(finite, np.max(np.abs(rt), axis=1), np.inf)
+            ok = np.isfinite(nt) & (nt < (1 - 1e-4) * n0)
+        floor = ok & (n0 < 1e-9) & (nt > 0.5 * n0)
+        if self.E is not None and rhs.shape[2] > 1:  # factorized from each point's K (accepted or not)
+            self._keep("Y", idx, last, D[:, :, 1:], every and last.all())
+            self.fresh[idx[last]] = True
+        if every and ok.all():  # the common case: rebound, not copied
+            self.Z, self.norm, ev["r"] = Zt, nt, rt
+            self.its += 1
+        else:
+            acc = idx[ok]
+            self.Z[acc], self.norm[acc], ev["r"][acc], self.its[acc] = Zt[ok], nt[ok], rt[ok], self.its[acc] + 1
+        upd = ok & ~last
+        if upd.any():
+            sub = upd[~last]
+            self._keep("K", idx, upd, Kf if sub.all() else Kf[sub], every and upd.all())
+            if self.E is not None:
+                self.fresh[idx[upd]] = False
+        go = (nt[ok] > tol) & ~floor[ok]
+        more = ok & last
+        more[ok] = more[ok] & go  # went on after a step evaluated without K: its K now
+        if more.any():
+            ev["K"][idx[more]] = kkt_batch(self.nlp, Zt[more], P[more])["K"]
+            if self.E is not None:
+                self.fresh[idx[more]] = False
+        return idx[ok], go
+
+    def _evaluate(self, Zt: np.ndarray, P: np.ndarray, last: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """At the trial points: r, and K of those not at their expected last step (rows of ~last; None)."""
+        if last.all():
+            return residual_batch(self.nlp, Zt, P), None
+        if not last.any():
+            evf = kkt_batch(self.nlp, Zt, P)
+            return evf["r"], evf["K"]
+        full = ~last
+        rt = np.empty((len(Zt), self.ev["r"].shape[1]))
+        evf = kkt_batch(self.nlp, Zt[full], P[full])
+        rt[full], rt[last] = evf["r"], residual_batch(self.nlp, Zt[last], P[last])
+        return rt, evf["K"]
+
+    def _keep(self, key: str, idx: np.ndarray, mask: np.ndarray, values: np.ndarray, whole: bool) -> None:
+        """ev[key] at the points idx[mask] from `values` (rows of mask, or of every point where `whole`)."""
+        if whole:
+            self.ev[key] = values
+        else:
+            self.ev[key][idx[mask]] = values if len(values) == mask.sum() else values[mask]
+
+    def finish(self) -> None:
+        """Y where it is not from the current K (no step taken, or the last from a large residual)."""
+        if self.E is not None and not self.fresh.all():
+            stale = np.nonzero(~self.fresh)[0]
+            self.ev["Y"][stale] = _stacked_solve(self.ev["K"][stale],
+                                                 np.broadcast_to(self.E, (stale.size, *self.E.shape)))
 
 
 # -- the batched certificate --------------------------------------------------------------------------
@@ -195,10 +305,17 @@ def _quantities(nlp: NLP, X: np.ndarray, ev: dict, ell: np.ndarray, escale: np.n
     return np.column_stack([free, ev["ends"], ev["chord"] / ell[:, None], ev["energy"] / escale])
 
 
-def _companion(nlp: NLP, cnlp: NLP, X, Lam, PV, res0) -> tuple[np.ndarray, dict, np.ndarray]:
-    """`certificate._companion_from` at B points: (xc (B, nxc), its extras_batch, converged mask)."""
+def _companion(nlp: NLP, cnlp: NLP, X, Lam, PV, res0, shift: np.ndarray | None = None):
+    """`certificate._companion_from` at B points: (xc (B, nxc), its extras_batch, converged mask, the offsets
+    of the companions' equilibria [xc, λc] from the transferred points (nan where not converged)). shift:
+    predicted offsets (B, nxc + ng; a row with a nan: none), Newton then starting from the transferred point
+    plus its offset (the same rules; closer, so that one step or none suffices)."""
     Xc = X @ _transfer_operator(nlp, cnlp).T
-    Zc = np.hstack([Xc, Lam])
+    Z0 = np.hstack([Xc, Lam])
+    Zc = Z0.copy()
+    if shift is not None:
+        given = ~np.any(np.isnan(shift), axis=1)
+        Zc[given] += shift[given]
     ev = kkt_batch(cnlp, Zc, PV)
     n0 = np.max(np.abs(ev["r"]), axis=1) if ev["r"].size else np.zeros(len(X))
     ok = n0 <= 10 * res0 + 1e-13
@@ -208,25 +325,27 @@ def _companion(nlp: NLP, cnlp: NLP, X, Lam, PV, res0) -> tuple[np.ndarray, dict,
         Zc[one] += _stacked_solve(ev["K"][one], -ev["r"][one])
         ok |= one & np.all(np.isfinite(Zc), axis=1)
     if far.any():
-        Zf, _, res, _ = newton_batch(cnlp, Zc[far], PV[far], maxiter=20)
+        Zf, _, res, _ = newton_batch(cnlp, Zc[far], PV[far], maxiter=20, ev={k: v[far] for k, v in ev.items()})
         Zc[far] = Zf
         ok[far] = res <= 1e-7
     Xc = np.where(ok[:, None], Zc[:, : cnlp.nx], Xc)
-    return Xc, extras_batch(cnlp, Xc, PV), ok
+    return Xc, extras_batch(cnlp, Xc, PV), ok, np.where(ok[:, None], Zc - Z0, np.nan)
 
 
-def discretization_batch(nlp: NLP, X, Lam, PV, ev: dict, res, scale) -> np.ndarray:
+def discretization_batch(nlp: NLP, X, Lam, PV, ev: dict, res, scale, shift: np.ndarray | None = None):
     """`certificate._error_estimate` at B points (the same companions, order credit and floors); `ev` the
-    points' evaluation, res their KKT residuals, scale max(1, |ends|, |free boundaries|)."""
+    points' evaluation, res their KKT residuals, scale max(1, |ends|, |free boundaries|); shift: predicted
+    offsets of the first companion (`_companion`). Returns (the estimates (B,), the first companion's offsets
+    (B, nxc + ng), None without a companion)."""
     mesh = nlp.mesh
     coarse = mesh.companion()
     if coarse is None:
-        return np.full(len(X), np.nan)
+        return np.full(len(X), np.nan), None
     ell, escale = ev["ell"], np.maximum(1.0, np.abs(ev["energy"]))
     floor = _EPS * nlp.nx * scale
     q_fine = _quantities(nlp, X, ev, ell, escale)
     cnlp = get_nlp(nlp.structure, coarse)
-    Xc, evc, ok = _companion(nlp, cnlp, X, Lam, PV, res)
+    Xc, evc, ok, offsets = _companion(nlp, cnlp, X, Lam, PV, res, shift)
     q_coarse = _quantities(cnlp, Xc, evc, ell, escale)
     d1 = np.max(np.abs(q_fine - q_coarse), axis=1)
     est = np.maximum(d1, floor)  # on one interval, or with Δ1 at the round-off level
@@ -236,7 +355,7 @@ def discretization_batch(nlp: NLP, X, Lam, PV, ev: dict, res, scale) -> np.ndarr
         d2 = np.full(len(X), np.nan)
         if coarse.intervals > 1:
             c2 = get_nlp(nlp.structure, coarse.coarsened())
-            X2, ev2, ok2 = _companion(cnlp, c2, Xc, Lam, PV, res)
+            X2, ev2, ok2, _ = _companion(cnlp, c2, Xc, Lam, PV, res)
             q2 = _quantities(c2, X2, ev2, ell, escale)
             d2 = np.where(ok2, np.max(np.abs(q_coarse - q2), axis=1), np.nan)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -247,7 +366,7 @@ def discretization_batch(nlp: NLP, X, Lam, PV, ev: dict, res, scale) -> np.ndarr
         # not yet converging at the credited rate: the single solve also solves on the halved mesh
         # (certificate._refined_estimate); such a point is left to it (inf: not certified here)
         ok = ok & ~(order & ~np.isnan(d2) & (rho < credit))
-    return np.where(ok, est, np.inf)
+    return np.where(ok, est, np.inf), offsets
 
 
 def _reported(nlp: NLP) -> tuple[list[int], list[str], list[str]]:
@@ -265,15 +384,17 @@ def _reported(nlp: NLP) -> tuple[list[int], list[str], list[str]]:
 
 
 def roundoff_batch(nlp: NLP, r: np.ndarray, K: np.ndarray, Lam: np.ndarray, ell: np.ndarray,
-                   X: np.ndarray | None = None):
+                   X: np.ndarray | None = None, Y: np.ndarray | None = None):
     """`certificate._roundoff_estimate` at B points: (largest move (B,), [{quantity: move}] per point); X: the
-    points' unknowns (B, nx), for the rows' round-off levels (certificate.residual_roundoff; None: ε per row)."""
+    points' unknowns (B, nx), for the rows' round-off levels (certificate.residual_roundoff; None: ε per row);
+    Y: K⁻¹ E for the unit columns of the reported rows where at hand (newton_batch's)."""
     rows, names, kinds = _reported(nlp)
     if not rows:
         return np.zeros(len(r)), [{} for _ in range(len(r))]
-    E = np.zeros((K.shape[1], len(rows)))
-    E[rows, np.arange(len(rows))] = 1.0
-    Y = _stacked_solve(K, np.broadcast_to(E, (len(r), *E.shape)))
+    if Y is None:
+        E = np.zeros((K.shape[1], len(rows)))
+        E[rows, np.arange(len(rows))] = 1.0
+        Y = _stacked_solve(K, np.broadcast_to(E, (len(r), *E.shape)))
     scale = np.empty((len(r), len(rows)))
     for k, kind in enumerate(kinds):
         if kind == "length":
@@ -287,7 +408,7 @@ def roundoff_batch(nlp: NLP, r: np.ndarray, K: np.ndarray, Lam: np.ndarray, ell:
         rho = residual_roundoff(nlp, K, np.hstack([X, Lam]))  # (B, n)
         moves = (np.abs(step) + np.einsum("bnk,bn->bk", np.abs(Y), rho)) * scale
     moves = np.where(np.all(np.isfinite(Y), axis=1), moves, np.inf)
-    return moves.max(axis=1), [dict(zip(names, map(float, m))) for m in moves]
+    return moves.max(axis=1), [dict(zip(names, m)) for m in moves.tolist()]
 
 
 @dataclass
@@ -331,12 +452,16 @@ def _free_values(ctx: _Context, X: np.ndarray, ev: dict) -> np.ndarray:
     return np.hstack(cols)
 
 
-def certify_batch(ctx: _Context, values: list[dict], Z: np.ndarray, ev: dict, norm, its, t0: float) -> list:
+def certify_batch(ctx: _Context, values: list[dict], Z: np.ndarray, ev: dict, norm, its, t0: float,
+                  PV: np.ndarray | None = None, shift: np.ndarray | None = None) -> tuple[list, np.ndarray | None]:
     """Solutions (with complete certificates) of the converged points of a batch, None where the batch does
     not certify the point (KKT residual over KKT_TOL, a free boundary on its bound, an error estimate
-    over error_tol, a companion that fails): those fall back to the single solve."""
+    over error_tol, a companion that fails): those fall back to the single solve. PV: the points' parameter
+    vectors (B, np), when known (else from `values`); shift: predicted offsets of the first companion
+    (`_companion`). Returns (the Solutions, the first companion's offsets (B, ·; nan where not certified),
+    None without a companion)."""
     nlp = ctx.nlp
-    PV = np.array([nlp.pvec(v) for v in values])
+    PV = np.array([nlp.pvec(v) for v in values]) if PV is None else PV
     X, Lam = Z[:, : nlp.nx], Z[:, nlp.nx :]
     ev = {**ev, **extras_batch(nlp, X, PV)}
     ell = ev["ell"]
@@ -348,43 +473,68 @@ def certify_batch(ctx: _Context, values: list[dict], Z: np.ndarray, ev: dict, no
     idx = np.nonzero(good)[0]
     sols: list[Solution | None] = [None] * len(values)
     if not idx.size:
-        return sols
-    sub = {k: v[idx] for k, v in ev.items()}
+        return sols, None
+    sub = ev if idx.size == len(values) else {k: v[idx] for k, v in ev.items()}
     free = _free_values(ctx, X[idx], sub)
     scale = np.maximum(1.0, np.max(np.abs(np.hstack([sub["ends"], free])), axis=1))
-    disc = discretization_batch(nlp, X[idx], Lam[idx], PV[idx], sub, norm[idx], scale)
-    cond, moves = roundoff_batch(nlp, sub["r"], sub["K"], Lam[idx], ell[idx], X[idx])
+    disc, offsets = discretization_batch(nlp, X[idx], Lam[idx], PV[idx], sub, norm[idx], scale,
+                                         None if shift is None else shift[idx])
+    cond, moves = roundoff_batch(nlp, sub["r"], sub["K"], Lam[idx], ell[idx], X[idx], sub.get("Y"))
     share = (time.perf_counter() - t0) / len(values)  # the batch's wall time, shared by its points
     total = np.maximum(disc, cond)
     ok = np.isfinite(total) & (True if ctx.error_tol is None else total <= ctx.error_tol)
-    for k in np.nonzero(ok)[0]:
+    keep = np.nonzero(ok)[0]
+    template = Certificate(kkt_residual=math.nan, status="converged", method="stationary", iterations=0,
+                           solve_time_s=share)
+    floats = zip(keep.tolist(), *(a[keep].tolist() for a in (norm[idx], its[idx], disc, cond, total, sub["energy"],
+                                                              ell[idx])))
+    for k, res, it, d, c, tot, energy, length in floats:  # Python floats: as the single solve's fields
         b = idx[k]
-        cert = Certificate(kkt_residual=float(norm[b]), status="converged", method="stationary",
-                           iterations=int(its[b]), solve_time_s=share, discretization=float(disc[k]),
-                           roundoff=float(cond[k]), error_estimate=float(total[k]), roundoff_moves=moves[k])
-        sol = Solution.build(nlp, ctx.structure, values[b], X[b], Lam[b], float(sub["energy"][k]), cert, ctx.vary)
-        sol.__dict__["_geom"] = (sub["starts"][k], sub["lengths"][k], float(ell[b]))
+        cert = _like(template, kkt_residual=res, iterations=it, discretization=d, roundoff=c, error_estimate=tot,
+                     roundoff_moves=moves[k])
+        sol = Solution.build(nlp, ctx.structure, values[b], X[b], Lam[b], energy, cert, ctx.vary)
+        sol.__dict__["_geom"] = (sub["starts"][k], sub["lengths"][k], length)
         sol.__dict__["_ends"] = sub["ends"][k]
         sols[b] = sol
-    return sols
+    if offsets is not None:
+        offsets = np.where(ok[:, None], offsets, np.nan)
+        full = np.full((len(values), offsets.shape[1]), np.nan)
+        full[idx] = offsets
+        offsets = full
+    return sols, offsets
 
 
-def _predict(histories: list[list[tuple[float, np.ndarray]]], t: np.ndarray) -> np.ndarray:
-    """Predictors (B, n): for each point the Lagrange polynomial through the last (up to 3) solved points of
-    its lane (`histories[b]`), at its arc parameter t[b]."""
-    out = np.empty((len(t), histories[0][-1][1].size))
-    sizes = np.array([min(3, len(h)) for h in histories])
+def _like(template: Certificate, **fields: Any) -> Certificate:
+    """`dataclasses.replace(template, **fields)` without the frozen dataclass's __init__ (~5× faster): the
+    template's fields (all of them, so new fields keep their defaults) with these changed."""
+    cert = object.__new__(Certificate)
+    cert.__dict__.update(template.__dict__, **fields)
+    return cert
+
+
+def _predict(lanes: list[_Lane], t: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """Predictors for B points: for each the Lagrange polynomial through the last (up to HISTORY) solved points
+    of its lane (`lanes[b]`, their order immaterial) at its arc parameter t[b], of [x, λ] (B, n) and of the
+    first companion's offset (B, ·; nan where a point of that history has none; None where no lane has one)."""
+    out = np.empty((len(t), lanes[0].zs.shape[1]))
+    width = next((lane.cs.shape[1] for lane in lanes if lane.cs is not None), None)
+    shift = None if width is None else np.full((len(t), width), np.nan)
+    sizes = np.array([min(HISTORY, lane.count) for lane in lanes])
     for h in np.unique(sizes):
         sel = np.nonzero(sizes == h)[0]
-        ts = np.array([[p[0] for p in histories[b][-h:]] for b in sel])  # (B, h)
-        zs = np.array([[p[1] for p in histories[b][-h:]] for b in sel])  # (B, h, n)
+        ts = np.array([lanes[b].ts[:h] for b in sel])  # (B, h)
         w = np.ones((sel.size, h))
         for j in range(h):
             for m in range(h):
                 if m != j:
                     w[:, j] *= (t[sel] - ts[:, m]) / (ts[:, j] - ts[:, m])
-        out[sel] = np.einsum("bh,bhn->bn", w, zs)
-    return out
+        out[sel] = np.einsum("bh,bhn->bn", w, np.stack([lanes[b].zs[:h] for b in sel]))
+        if shift is not None:
+            cs = [lanes[b].cs for b in sel]
+            has = np.array([c is not None for c in cs])
+            if has.any():
+                shift[sel[has]] = np.einsum("bh,bhn->bn", w[has], np.stack([c[:h] for c in cs if c is not None]))
+    return out, shift
 
 
 def _one_line(message: Any) -> str:
@@ -393,14 +543,31 @@ def _one_line(message: Any) -> str:
 
 @dataclass
 class _Lane:
-    """One lane: its points (flat indices), their arc parameters and the solved history."""
+    """One lane: its points (flat indices), their arc parameters and the solved history (the last HISTORY
+    solved points, a ring: ts their arc parameters, zs their [x, λ]; count: points solved so far)."""
 
     points: list[int]
     t: list[float]
-    history: list[tuple[float, np.ndarray]] = field(default_factory=list)
+    ts: np.ndarray = field(default_factory=lambda: np.zeros(HISTORY))
+    zs: np.ndarray | None = None
+    cs: np.ndarray | None = None  # the first companion's offsets (certify_batch), a ring as zs
+    count: int = 0
     last: Solution | None = None
     next: int = 0  # position of the next point to solve
     block: int = 1  # points predicted at once: doubled after a round the batch certified, reset on a failure
+
+    def add(self, t: float, z: np.ndarray, sol: Solution, offset: np.ndarray | None = None) -> None:
+        """A solved point: its arc parameter, [x, λ], Solution and first companion's offset (None: unknown)."""
+        if self.zs is None:
+            self.zs = np.empty((HISTORY, z.size))
+        if offset is not None and self.cs is None:
+            self.cs = np.full((HISTORY, offset.size), np.nan)
+        slot = self.count % HISTORY
+        self.ts[slot], self.zs[slot] = t, z
+        if self.cs is not None:
+            self.cs[slot] = np.nan if offset is None else offset
+        self.count += 1
+        self.last = sol
 
 
 @dataclass
@@ -465,8 +632,12 @@ class _Run:
         # points that set varied numeric parameters only share the structure (configure keeps the terms that
         # depend on varied parameters); others are configured point by point
         self.same = [v is not None and (numeric or configure(ctx.scene, v, ctx.vary).key() == key) for v in values]
-        self.pv = [None if v is None else ctx.nlp.pvec(v) for v in values]
+        numeric, nan = ctx.nlp.structure.numeric, [math.nan] * len(ctx.nlp.structure.numeric)
+        # nlp.pvec of every point at once (nan rows: refused points)
+        self.pv = np.array([nan if v is None else [v[n] for n in numeric] for v in values],
+                           dtype=float).reshape(-1, len(numeric))
         self.dense = ctx.nlp.nx + ctx.nlp.ng <= DENSE_MAX
+        self.offsets: dict[int, np.ndarray] = {}  # the first companion's offset of each point the batch certified
 
     def single(self, i: int, prev: Solution | None) -> None:
         """Point i by the single solve, as a sweep solves it: stationary from `prev`, else cold."""
@@ -487,30 +658,31 @@ class _Run:
         self.solutions[i], self.starts[i], self.messages[i] = sol, start, ""
 
     def lanes(self, lines: list[list[int]]) -> None:
-        """Solve every line (flat indices) warm along it; the lines' first points as a lane of their own."""
+        """Solve every line (flat indices) warm along it; the lines' first points as a lane of their own, first
+        (joining the lines' rounds as it goes saves no round: the lines' blocks then start small)."""
         if len(lines) > 1:
             self.lanes([[line[0] for line in lines]])
-        lanes = []
-        for line in lines:
-            t = np.concatenate([[0.0], np.cumsum([self._dist(a, b) for a, b in zip(line[:-1], line[1:])])])
-            lane = _Lane(line, list(t))
-            if len(lines) > 1:
-                self._append(lane, 0)
-                lane.next = 1
-            lanes.append(lane)
+        lanes = [self._lane(line) for line in lines]
+        for lane in lanes if len(lines) > 1 else ():
+            self._append(lane, 0)
+            lane.next = 1
         while self._round(lanes):
             pass
 
-    def _dist(self, a: int, b: int) -> float:
-        pa, pb = self.pv[a], self.pv[b]
-        return 1.0 if pa is None or pb is None else max(float(np.linalg.norm(pb - pa)), 1e-12)
+    def _lane(self, line: list[int]) -> _Lane:
+        return _Lane(line, np.concatenate([[0.0], np.cumsum(self._steps(line))]).tolist())
 
-    def _append(self, lane: _Lane, pos: int) -> None:
-        sol = self.solutions[lane.points[pos]]
+    def _steps(self, line: list[int]) -> np.ndarray:
+        """The distances of consecutive points of a line in parameter space (1 next to a refused point)."""
+        d = np.linalg.norm(np.diff(self.pv[line], axis=0), axis=1)
+        return np.where(np.isnan(d), 1.0, np.maximum(d, 1e-12))
+
+    def _append(self, lane: _Lane, pos: int, z: np.ndarray | None = None) -> None:
+        """Point pos of the lane into its history (z: its [x, λ], where at hand), where it was solved."""
+        i = lane.points[pos]
+        sol = self.solutions[i]
         if sol is not None:
-            lane.history.append((lane.t[pos], np.concatenate([sol.x, sol.lam])))
-            del lane.history[:-3]
-            lane.last = sol
+            lane.add(lane.t[pos], np.concatenate([sol.x, sol.lam]) if z is None else z, sol, self.offsets.get(i))
 
     def _round(self, lanes: list[_Lane]) -> bool:
         """One round: the next point(s) of every unfinished lane, batched where a lane has a predictor."""
@@ -526,7 +698,7 @@ class _Run:
                 lane.next += 1
                 if self.values[i] is None:
                     continue  # refused before any solve
-                if not lane.history or not self.same[i] or not self.dense:  # the single solve
+                if not lane.count or not self.same[i] or not self.dense:  # the single solve
                     self.single(i, lane.last if self.same[i] else None)
                     self._append(lane, pos)
                     break
@@ -539,26 +711,43 @@ class _Run:
     def _batch(self, todo: list[tuple[_Lane, int]]) -> None:
         t0 = time.perf_counter()
         idx = [lane.points[pos] for lane, pos in todo]
-        Z0 = _predict([lane.history for lane, _ in todo], np.array([lane.t[pos] for lane, pos in todo]))
-        PV = np.array([self.pv[i] for i in idx])
-        Z, ev, norm, its = newton_batch(self.ctx.nlp, Z0, PV, maxiter=self.ctx.maxiter)
-        sols = certify_batch(self.ctx, [self.values[i] for i in idx], Z, ev, norm, its, t0)
+        Z0, shift = _predict([lane for lane, _ in todo], np.array([lane.t[pos] for lane, pos in todo]))
+        PV = self.pv[idx]
+        Z, ev, norm, its = newton_batch(self.ctx.nlp, Z0, PV, tol=NEWTON_TOL, maxiter=self.ctx.maxiter,
+                                        rows=_reported(self.ctx.nlp)[0] or None)
+        sols, offsets = certify_batch(self.ctx, [self.values[i] for i in idx], Z, ev, norm, its, t0, PV, shift)
         failed = {id(lane) for (lane, _), sol in zip(todo, sols) if sol is None}
         for lane, _ in todo:
             lane.block = 1 if id(lane) in failed else min(LANE_BLOCK, 2 * lane.block)
-        for (lane, pos), i, sol in zip(todo, idx, sols):
+        for k, ((lane, pos), i, sol) in enumerate(zip(todo, idx, sols)):
             if sol is not None:
                 self._done(i, sol, "batch")
             else:
                 self.single(i, lane.last)
-            self._append(lane, pos)
+            if sol is not None and offsets is not None:
+                self.offsets[i] = offsets[k]
+            self._append(lane, pos, Z[k] if sol is not None else None)
+
+
+_CHECKS = threading.local()  # per thread: {scene: its ValuesCheck} (compiled from its 2nd check on: kept)
+
+
+def _check_of(scene: Scene) -> ValuesCheck:
+    """This thread's ValuesCheck of the scene (scenes compare and hash by value), kept across solve_batch calls."""
+    table = _CHECKS.__dict__.setdefault("table", {})
+    check = table.get(scene)
+    if check is None:
+        if len(table) >= 8:
+            table.clear()
+        check = table[scene] = ValuesCheck(scene)
+    return check
 
 
 def _validated(scene: Scene, overrides: list[dict]) -> tuple[list[dict | None], list[str]]:
     """Each point's validated values (None where the scene refuses them) and the refusal's message. The checks
     are those of scene.check_admissible, each part re-run only where the names it reads changed (ValuesCheck)."""
     values, messages = [], []
-    check = ValuesCheck(scene)
+    check = _check_of(scene)
     for ov in overrides:
         try:
             v = scene.params(ov)

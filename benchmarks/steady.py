@@ -73,3 +73,28 @@ def describe(info: dict[str, Any]) -> str:
              + ("" if c["ok"] else " (failed: the virtual machine)") for c in info["compiles"]]
     return (f"steady state after {info['calls']} warm re-solves and {info['seconds']:.2f} s: "
             + ("; ".join(parts) if parts else "no background compile (OCP_ELASTICA_COMPILE=never or no compiler)"))
+
+
+def batch_on_vm(call: Callable[[], Any]) -> Callable[[], Any]:
+    """`call` (a solve_batch) with every cached NLP's mapped Functions (solvers/batch.py) swapped for ones kept on
+    the virtual machine for the duration of the call: solve_batch as with OCP_ELASTICA_COMPILE=never (or its
+    first batch.COMPILE_AFTER points of a structure). The NLPs must exist already (run the default first)."""
+    from ocp_elastica.solvers import cache
+
+    def run() -> Any:
+        nlps = [e.value for e in list(cache._CACHE._data.values())]
+        saved = []
+        for nlp in nlps:
+            vm = nlp.__dict__.setdefault("_bench_vm_batch", {(w, "job"): None for w in ("kkt", "r", "extras")})
+            saved.append((nlp, nlp.__dict__.get("_batch_functions")))
+            nlp.__dict__["_batch_functions"] = vm  # (a job key present: no background compile asked)
+        try:
+            return call()
+        finally:
+            for nlp, table in saved:
+                if table is None:
+                    nlp.__dict__.pop("_batch_functions", None)
+                else:
+                    nlp.__dict__["_batch_functions"] = table
+
+    return run

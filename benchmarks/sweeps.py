@@ -36,6 +36,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 from bench_common import BVP_TOLS, stats  # noqa: E402
 from peel_work_precision import bvp_solve, error  # noqa: E402
+from steady import batch_on_vm  # noqa: E402
 
 import ocp_elastica as oe  # noqa: E402
 from ocp_elastica.sweep import parse_axis, sweep  # noqa: E402
@@ -157,8 +158,11 @@ def main() -> None:
     res = oe.solve_batch("peel", lines, BASE, mesh=mesh, error_tol=TARGET, compiled=True)
     acc = accuracy(res, lines, mesh, refs)
     n, d = mesh.intervals, mesh.degree
+    default = lambda: oe.solve_batch("peel", lines, BASE, mesh=mesh, error_tol=TARGET)  # noqa: E731
+    steady = settle_batch(default)
     fns = {
-        "solve_batch": lambda: oe.solve_batch("peel", lines, BASE, mesh=mesh, error_tol=TARGET),
+        "solve_batch": default,
+        "solve_batch, virtual machine": batch_on_vm(default),
         "solve_batch, compiled": lambda: oe.solve_batch("peel", lines, BASE, mesh=mesh, error_tol=TARGET,
                                                         compiled=True),
         "sweep (batch path)": lambda: sweep("peel", axes, BASE, intervals=n, degree=d, stability=False, workers=1),
@@ -170,11 +174,30 @@ def main() -> None:
         fns.update(base_contenders(args.base, lines, n, d))
     st = interleaved(fns, args.rounds)
     summary = {"grid": AXES, "base": BASE, "points": len(flat), "mesh": {"intervals": n, "degree": d},
-               "meshes_tried": tried, "compile_s": compile_s, "bvp_tol": tol, "bvp_worst_error": bvp_worst,
+               "meshes_tried": tried, "compile_s": compile_s, "steady": steady, "bvp_tol": tol,
+               "bvp_worst_error": bvp_worst,
                "accuracy": acc, "fallbacks": res.fallbacks, "batched": res.batched, "rounds": args.rounds,
                "times": st, "machine": platform.platform(), "load": os.getloadavg(),
                "base_ratios": base_ratios(st) if args.base else {}, "base_checkout": args.base}
     write(summary, args.run)
+
+
+def settle_batch(default) -> dict[str, Any]:
+    """Run the default solve_batch until its mapped Functions' background compiles (solvers/ccode.py, from
+    batch.COMPILE_AFTER points of a structure) are asked for and done: the steady state of a process that
+    sweeps more than once. Returns the grids run and the compiles (ccode.finished entries)."""
+    from ocp_elastica.solvers import ccode
+
+    seen, grids = len(ccode.finished()), 0
+    while grids < 8:
+        res = default()
+        grids += 1
+        table = res.solutions[-1].nlp.__dict__.get("_batch_functions", {})
+        if all((w, "job") in table for w in ("kkt", "extras")):
+            break
+    ccode.wait(900)
+    default()  # (adopted here)
+    return {"grids": grids + 1, "compiles": ccode.finished()[seen:]}
 
 
 def base_contenders(checkout: str, lines, n: int, d: int) -> dict:
@@ -212,8 +235,13 @@ def write(s: dict, run: str) -> None:
         "interleaved rounds, one process, BLAS on one thread. Command: `python benchmarks/sweeps.py`.",
         "",
         f"Mesh {s['mesh']['intervals']} intervals of degree {s['mesh']['degree']} (the coarsest whose estimate "
-        f"certifies {TARGET:g} at every point; tried: {s['meshes_tried']}). Compiled code: {s['compile_s']:.2f} s "
-        "once (first call, C compiler), then cached.",
+        f"certifies {TARGET:g} at every point; tried: {s['meshes_tried']}). Compiled code (`compiled=True`): "
+        f"{s['compile_s']:.2f} s once (first call, C compiler), then cached. `solve_batch` (the default) in its "
+        f"steady state: after {s['steady']['grids']} grids, its background compiles "
+        + (", ".join(f"{c['name']} {c['seconds']:.2f} s{' (cache)' if c['cached'] else ''}"
+                     for c in s["steady"]["compiles"]) or "none (OCP_ELASTICA_COMPILE=never or no compiler)")
+        + " adopted; `virtual machine`: the same calls with its mapped Functions kept on CasADi's virtual machine "
+        "(its first COMPILE_AFTER points of a structure, or OCP_ELASTICA_COMPILE=never).",
         "",
         "| contender | grid, wall [ms] | grid, CPU [ms] | points/s (wall) | points/s/core (CPU) | vs solve_bvp (CPU) |",
         "|---|---|---|---|---|---|",

@@ -78,6 +78,8 @@ def _extras(nlp: NLP):
     return ca.Function("batch_extras", [nlp.x, nlp.p], ca.cse([ca.densify(o) for o in outs]))
 
 
+COMPILE_AFTER = 2000  # points a structure's batch evaluates on the virtual machine before its mapped Functions'
+# base is compiled to C in the background (a 30 x 30 grid's ~3000 KKT evaluations: the next grid runs on C code)
 _MODE = threading.local()  # whether this thread's solve_batch evaluates compiled code (solve_batch(compiled=...))
 
 
@@ -110,9 +112,29 @@ def _residual(nlp: NLP):
 _BUILDERS = {"kkt": _kkt_dense, "r": _residual, "extras": _extras}
 
 
+class _MapJob:
+    """A background compile of a base Function (ccode.Job) seen as one of its `size`-point maps: what
+    Buffered.adopt needs (done, result)."""
+
+    def __init__(self, job, size: int):
+        self.job, self.size = job, size
+
+    @property
+    def done(self) -> bool:
+        return self.job.done
+
+    @property
+    def result(self):
+        if self.job.result is None:
+            return None
+        with SYMBOLIC:
+            return self.job.result.map(self.size)
+
+
 def _mapped(nlp: NLP, what: str, size: int) -> Buffered:
     """The NLP's KKT Function ('kkt'), its residual alone ('r') or the certificate's values ('extras') mapped
-    over `size` points, compiled to C where this solve_batch asks for it (cached on the NLP)."""
+    over `size` points, compiled to C where this solve_batch asks for it (cached on the NLP); on the virtual
+    machine, switched to the base's C code once its background compile (from COMPILE_AFTER points) is done."""
     table = nlp.__dict__.setdefault("_batch_functions", {})
     compiled = getattr(_MODE, "compiled", False)
     fn = table.get((what, size, compiled))
@@ -122,7 +144,28 @@ def _mapped(nlp: NLP, what: str, size: int) -> Buffered:
                 base = _BUILDERS[what](nlp)
                 table[(what, compiled)] = (_compiled(base) if compiled else None) or base
             fn = table[(what, size, compiled)] = Buffered(table[(what, compiled)].map(size))
+            job = table.get((what, "job"))
+            if not compiled and job is not None:
+                fn.adopt(_MapJob(job, size))
     return fn
+
+
+def _background(nlp: NLP, what: str, points: int) -> None:
+    """Count the points the virtual machine evaluated for `what`; from COMPILE_AFTER on, compile the base in the
+    background (solvers/ccode.py: the same bits) and have its maps adopt the C code when it is ready."""
+    table = nlp.__dict__["_batch_functions"]
+    key = (what, "points")
+    table[key] = seen = table.get(key, 0) + points
+    if seen < COMPILE_AFTER or (what, "job") in table:
+        return
+    from . import ccode
+
+    with SYMBOLIC:
+        job = table[(what, "job")] = ccode.background(table[(what, False)])
+        if job is not None:
+            for k, fn in list(table.items()):
+                if len(k) == 3 and k[0] == what and k[2] is False:
+                    fn.adopt(_MapJob(job, k[1]))
 
 
 def _call(nlp: NLP, what: str, args: list[np.ndarray]) -> list[np.ndarray]:
@@ -130,7 +173,10 @@ def _call(nlp: NLP, what: str, args: list[np.ndarray]) -> list[np.ndarray]:
     size = _size(b)
     if size > b:
         args = [np.concatenate([a, np.repeat(a[-1:], size - b, axis=0)]) for a in args]
-    return [o.reshape(size, -1)[:b] for o in _mapped(nlp, what, size)(*(a.ravel() for a in args))]
+    fn = _mapped(nlp, what, size)
+    if not getattr(_MODE, "compiled", False):
+        _background(nlp, what, b)
+    return [o.reshape(size, -1)[:b] for o in fn(*(a.ravel() for a in args))]
 
 
 _KKT = ("r", "K")

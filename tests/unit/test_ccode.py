@@ -159,3 +159,28 @@ def test_an_unwritable_cache_leaves_the_virtual_machine(monkeypatch, tmp_path):
     assert warm.kernel(sol.nlp, True)._kkt is None
     ref = peel_quadrature(-2.99, -1.0, 6.0, -3.0)
     assert abs(sol.free["gamma"] - ref["gamma"]) <= 1e-8 * ref["gamma"]
+
+
+@pytest.mark.skipif(not HAS_CC, reason="no C compiler")
+def test_batch_background_compile_changes_no_answer(cache, monkeypatch):
+    """solve_batch: from batch.COMPILE_AFTER points the mapped Functions' bases are compiled in the background;
+    the next batch runs on the C code with the same bits (x, λ, Π, estimates); γ against the quadrature."""
+    from ocp_elastica.solvers import batch
+
+    monkeypatch.setattr(batch, "COMPILE_AFTER", 8)
+    mesh = oe.Mesh.uniform(3, 3)  # (a mesh no other test compiles)
+    line = [{"m0": -3.0, "f1": -3.0 + 0.05 * j} for j in range(12)]
+    base = {"f2": -1.0, "w": 6.0}
+    first = oe.solve_batch("peel", line, base, mesh=mesh, error_tol=None)
+    assert ccode.wait(120)
+    table = first.solutions[-1].nlp.__dict__["_batch_functions"]
+    jobs = [v for k, v in table.items() if k[1] == "job"]
+    assert jobs and all(j is not None and j.done and j.result is not None for j in jobs)
+    vm = {k: v.fn for k, v in table.items() if len(k) == 3 and k[2] is False}
+    again = oe.solve_batch("peel", line, base, mesh=mesh, error_tol=None)
+    assert any(table[k].fn is not f for k, f in vm.items())  # (switched to the C code's maps)
+    for a, b in zip(first.solutions, again.solutions):
+        assert np.array_equal(a.x, b.x) and np.array_equal(a.lam, b.lam) and a.energy == b.energy
+        assert a.error_estimate == b.error_estimate
+    ref = peel_quadrature(line[-1]["f1"], -1.0, 6.0, -3.0)
+    assert abs(again.solutions[-1].free["gamma"] - ref["gamma"]) <= 1e-4 * ref["gamma"]

@@ -321,49 +321,91 @@ def tried(k, x0: np.ndarray, lam0: np.ndarray, pv: np.ndarray, values: dict, est
 def attempt(k, x0: np.ndarray, lam0: np.ndarray, pv: np.ndarray, values: dict, estimate: bool):
     """The warm re-solve by k's fused Function: (x, λ, iterations, ‖r‖∞, the extras, the estimate's parts
     (disc, companions, None, round-off, moves) or None) as warm's lean route returns them; None where the lean
-    path is to be taken (see the module's docstring)."""
-    from .warm import _kkt_ratio
-
+    path is to be taken (see the module's docstring). The output's parts are read at the offsets of `_layout`
+    (worked out once per Function), the scalars from one list (info)."""
     fn = function(k, estimate)
     flat = fn(x0, lam0, pv)[0]
-    sl = fn.slices
-    info = flat[sl["info"]].tolist()
-    res, iters, bad, unfinished = info[:4]
+    lay = _layout(k, fn)
+    info = flat[lay.info].tolist()
+    res, iters, bad, unfinished = info[0], info[1], info[2], info[3]
     if bad or unfinished:
         if unfinished:
             _grow(k, 0)
         return None
-    kept = flat[: fn.kept].copy()  # (what the Solution keeps: not holding the whole output, K's n² values)
-    out = {name: kept[sl[name]] for name in _OUT[:_KEPT]}
-    n, nx = k.n, k.nx
-    z, r, K = out["z"], flat[sl["r"]], flat[sl["K"]].reshape(n, n).T  # (column-major, as nlp.eval_kkt's)
-    x, lam = z[:nx], z[nx:]
-    fast = info[13] and res <= KKT_TOL  # (_kkt_ratio's bound ‖r‖∞/KKT_TOL ≤ 1: z finite, every row within KKT_TOL)
-    if not (fast or _kkt_ratio(res, r, K, x, lam) <= 1.0):
-        return None
+    kept = flat[: lay.kept].copy()  # (what the Solution keeps: not holding the whole output, K's n² values)
+    nx, n = lay.nx, lay.n
+    x, lam = kept[:nx], kept[nx:n]
+    r, K = flat[lay.r], flat[lay.K].reshape(n, n).T  # (column-major, as nlp.eval_kkt's)
+    if not (info[13] and res <= KKT_TOL):  # (else _kkt_ratio's bound ‖r‖∞/KKT_TOL ≤ 1: z finite, every row within)
+        from .warm import _kkt_ratio
+
+        if not _kkt_ratio(res, r, K, x, lam) <= 1.0:
+            return None
     try:
         _check_interior(k.nlp, values, x)
     except NoEquilibrium:
         return None
     _remember(k.nlp, x, lam, pv, r, K)  # (newton.kkt_at finds it: stability, the sensitivities)
-    ext = (float(out["energy"][0]), out["ends"], out["chord"], out["starts"], out["lengths"], float(out["ell"][0]))
+    ext = (kept.item(lay.energy), kept[lay.ends], kept[lay.chord], kept[lay.starts], kept[lay.lengths],
+           kept.item(lay.ell))
     if not estimate:
         return x, lam, int(iters), res, ext, None
-    disc = discretization(k, res, info, out["xc"], out["x2"])
+    disc = discretization(k, res, info, kept[lay.xc], kept[lay.x2], lay)
     if disc is None:
         return None
-    cond = roundoff(k, flat[sl["move"]])
+    cond = roundoff(k, flat[lay.move])
     if cond is None:
         return None
     return x, lam, int(iters), res, ext, (disc[0], disc[1], None, *cond)
 
 
-def _accepted(k, c: np.ndarray, res: float, xc: np.ndarray) -> bool:
+class _Layout:
+    """Where `attempt` reads the parts of a fused Function's output (its `slices`, `kept`) and what discretization
+    reads of the kernel (the companions' NLPs, the order credit): worked out once per Function."""
+
+    __slots__ = ("fn", "nx", "n", "kept", "info", "r", "K", "move", "xc", "x2", "ends", "chord", "starts", "lengths",
+                 "energy", "ell", "companions")
+
+    def __init__(self, k, fn) -> None:
+        sl = fn.slices
+        assert sl["z"] == slice(0, k.n), "the fused output starts with z"
+        self.fn, self.nx, self.n, self.kept = fn, k.nx, k.n, fn.kept
+        for name in ("info", "r", "K", "move", "xc", "x2", "ends", "chord", "starts", "lengths"):
+            setattr(self, name, sl[name])
+        self.energy, self.ell = sl["energy"].start, sl["ell"].start
+        self.companions: tuple | None = None  # (found by companions_of, where the estimate is made)
+
+    def companions_of(self, k) -> tuple:
+        """(the companion's NLP, the second companion's NLP or None): k.sub's kernels, kept there."""
+        if self.companions is None:
+            ck, mesh = k.sub(k.coarse), k.nlp.mesh
+            c2 = ck.sub(k.coarse.coarsened()).nlp if mesh.intervals > 1 and k.coarse.intervals > 1 else None
+            self.companions = (ck.nlp, c2)
+        return self.companions
+
+
+def _layout(k, fn) -> _Layout:
+    """k's _Layout of fn (kept on k, per Function)."""
+    table = k.__dict__.get("_fused_layouts")
+    if table is None:
+        table = k.__dict__["_fused_layouts"] = {}
+    hit = table.get(id(fn))
+    if hit is None or hit.fn is not fn:
+        hit = table[id(fn)] = _Layout(k, fn)
+    return hit
+
+
+def _all_finite(v: np.ndarray) -> bool:
+    """Whether every entry of v is finite (a finite sum shows it; where the sum is not, an entrywise check)."""
+    return math.isfinite(sum(v.tolist())) or bool(np.isfinite(v).all())
+
+
+def _accepted(k, c: list, res: float, xc: np.ndarray) -> bool:
     """Whether the companion point of the graph is certificate._companion_from's: c = (n0, the Newton route's
     ‖r‖∞, its flag); the Newton route only where it finished within the graph's steps (else the companion step
     count grows) and converged to ≤ 1e-7 (the lean route's failure otherwise)."""
     n0, norm, flag = c
-    if not np.isfinite(xc).all():
+    if not _all_finite(xc):
         return False
     if n0 <= 10 * res + 1e-13 or n0 < 1e-6:
         return True
@@ -373,16 +415,18 @@ def _accepted(k, c: np.ndarray, res: float, xc: np.ndarray) -> bool:
     return norm <= 1e-7
 
 
-def discretization(k, res: float, info: list, xc: np.ndarray, x2: np.ndarray) -> tuple[float, list | None] | None:
+def discretization(k, res: float, info: list, xc: np.ndarray, x2: np.ndarray,
+                   lay: _Layout | None = None) -> tuple[float, list | None] | None:
     """warm.discretization's rules on the fused Function's companions and differences (info as `build`'s):
-    (estimate, the companions solved), None where the lean route differs."""
+    (estimate, the companions solved), None where the lean route differs. lay: the Function's _Layout (its
+    companions' NLPs kept)."""
     floor = _EPS * k.nx * info[12]
     if k.coarse is None:
         return float("nan"), None
     if not _accepted(k, info[6:9], res, xc):
         return None
-    ck = k.sub(k.coarse)
-    comps = [(ck.nlp, xc)]
+    coarse, second = (lay or _Layout(k, function(k, True))).companions_of(k)
+    comps = [(coarse, xc)]
     mesh, d1 = k.nlp.mesh, info[4]
     if mesh.intervals == 1 or d1 <= 1e3 * floor:
         return float(max(d1, floor)), comps
@@ -390,7 +434,7 @@ def discretization(k, res: float, info: list, xc: np.ndarray, x2: np.ndarray) ->
     if k.coarse.intervals > 1:
         if not _accepted(k, info[9:12], res, x2):
             return None
-        comps.append((ck.sub(k.coarse.coarsened()).nlp, x2))
+        comps.append((second, x2))
         if info[5] / d1 < credit:
             return None  # before the asymptotic range: the refined companion (the lean route)
     return float(max(d1 / credit, floor)), comps

@@ -347,31 +347,29 @@ def warm_solve(values: dict, structure, nlp: NLP, x0: np.ndarray, lam0: np.ndarr
     (driver.solve(method='stationary', start=...)) returns, or None where that path takes another route
     (it is then to be taken: a failed check's error, the near-bifurcation polish). SolveError where the
     estimate exceeds error_tol (driver._choose's message)."""
-    k = kernel(nlp, compiled)
+    table = nlp.__dict__.get("_warm_kernels")  # (= kernel(nlp, compiled), without its call where it is built)
+    k = table.get(compiled) if table is not None else None
     if k is None:
-        return None
+        k = kernel(nlp, compiled)
+        if k is None:
+            return None
     k.count()
     got = _route(k, x0, lam0, pv, values, estimate_error)
     if got is None:
         return None
     x, lam, iters, res, ext, parts = got
-    extra: dict[str, Any] = {"_geom": (ext[3], ext[4], ext[5]), "_ends": ext[1]}
     if parts is None:
-        cert = Certificate(kkt_residual=float(res), status="converged", method="stationary", iterations=int(iters),
-                           solve_time_s=time.perf_counter() - t0)
-        return _solution(nlp, structure, values, x, lam, ext[0], cert, vary, extra)
+        cert = _certificate(kkt_residual=float(res), status="converged", method="stationary", iterations=int(iters),
+                            solve_time_s=time.perf_counter() - t0)
+        return _solution(nlp, structure, values, x, lam, ext[0], cert, vary, ext, None, None)
     disc, comps, refined, cond, moves = parts
-    if comps is not None:
-        extra["_companions"] = comps
-    if refined is not None:
-        extra["_refined_companion"] = refined
     if error_tol is not None and not cond <= error_tol:
         return None  # the ordinary path polishes it (refine.polished)
     total = max(disc, cond)
-    cert = Certificate(kkt_residual=float(res), status="converged", method="stationary", iterations=int(iters),
-                       solve_time_s=time.perf_counter() - t0, discretization=float(disc), roundoff=float(cond),
-                       error_estimate=float(total), roundoff_moves=moves)  # (= Certificate.estimated)
-    sol = _solution(nlp, structure, values, x, lam, ext[0], cert, vary, extra)
+    cert = _certificate(kkt_residual=float(res), status="converged", method="stationary", iterations=int(iters),
+                        solve_time_s=time.perf_counter() - t0, discretization=float(disc), roundoff=float(cond),
+                        error_estimate=float(total), roundoff_moves=moves)  # (= Certificate.estimated)
+    sol = _solution(nlp, structure, values, x, lam, ext[0], cert, vary, ext, comps, refined)
     if error_tol is not None and not total <= error_tol:
         from .driver import _choose
 
@@ -379,8 +377,31 @@ def warm_solve(values: dict, structure, nlp: NLP, x0: np.ndarray, lam0: np.ndarr
     return sol
 
 
-def _solution(nlp: NLP, structure, values: dict, x, lam, energy: float, cert: Certificate, vary, extra: dict):
-    """Solution.build with the values the certificate evaluated at the solution kept (its cached fields)."""
+_CERTIFICATE: list = []  # [the fields of a Certificate with its defaults, in its order] (_certificate)
+
+
+def _certificate(**given: Any) -> Certificate:
+    """Certificate(**given), its fields set at once (a frozen dataclass's __init__ sets them one by one; it has no
+    __post_init__): the defaults, in the fields' order, updated with `given`."""
+    if not _CERTIFICATE:
+        _CERTIFICATE.append(Certificate(kkt_residual=0.0, status="", method="", iterations=0,
+                                        solve_time_s=0.0).__dict__)
+    cert = object.__new__(Certificate)
+    fields = cert.__dict__
+    fields.update(_CERTIFICATE[0])
+    fields.update(given)
+    return cert
+
+
+def _solution(nlp: NLP, structure, values: dict, x, lam, energy: float, cert: Certificate, vary, ext: tuple,
+              comps: list | None, refined: Any):
+    """Solution.build with the values the certificate evaluated at the solution kept (its cached fields: the
+    geometry and end angles of `ext` = Kernel.extras, the companions, the refined companion)."""
     sol = Solution.build(nlp, structure, values, x, lam, energy, cert, vary)
-    sol.__dict__.update(extra)
+    fields = sol.__dict__
+    fields["_geom"], fields["_ends"] = (ext[3], ext[4], ext[5]), ext[1]
+    if comps is not None:
+        fields["_companions"] = comps
+    if refined is not None:
+        fields["_refined_companion"] = refined
     return sol

@@ -731,6 +731,7 @@ class ValuesCheck:
         self._off = [False] * len(scene.rules)  # the rules whose `when` was false at the last passing check
         self._last: dict[str, Any] | None = None
         self._rod: tuple[float, float] | None = None  # (ℓ, least EI) at the last passing check
+        self._scales: tuple | None = None  # (ℓ, least EI, _scales(ℓ, least EI)) of the last check that made them
         self.changed: set[str] | None = None  # the names changed at the last passing check (None: all)
         # the terms' and rules' checks compiled (scene/quick.py), where they compile, from the QUICK_AFTER-th check
         # on (compiling them costs ~4-7 ms, more than a few plain checks: a single solve does not pay for it)
@@ -747,10 +748,16 @@ class ValuesCheck:
             self._users[name] = frozenset(j for j, deps in enumerate(parts) if deps is not None and name in deps)
 
     def _changed(self, values: dict[str, Any]) -> set[str] | None:
+        """The names whose values differ from the last passing check's (None: all, where the names differ)."""
         last = self._last
         if last is None or values.keys() != last.keys():
             return None
-        return {k for k, v in values.items() if v is not last[k] and not _same(v, last[k])}
+        changed = set()
+        for k, v in values.items():
+            w = last[k]
+            if v is not w and not _same(v, w):
+                changed.add(k)
+        return changed
 
     def _redo(self, deps: frozenset[str] | None, changed: set[str] | None) -> bool:
         return changed is None or deps is None or not changed.isdisjoint(deps)
@@ -795,7 +802,13 @@ class ValuesCheck:
             env.setdefault("length", ell)
         if phases:
             _check_phases(scene, values, env, ell)
-        scales = _scales(ell, ei_min) if terms else None
+        scales = None
+        if terms:  # (the same ℓ and least EI as at the last check: the same scales, read only)
+            kept = self._scales
+            scales = kept[2] if kept is not None and kept[0] == ell and kept[1] == ei_min else None
+            if scales is None:
+                scales = _scales(ell, ei_min)
+                self._scales = (ell, ei_min, scales)
         for i in terms:
             if not self._quick_terms[i](values, env, scales):
                 _check_term_values(scene, i, values, env, scales)

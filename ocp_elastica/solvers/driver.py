@@ -129,7 +129,10 @@ def solve(
     machine, ~1-2 s; solvers/warm.py); the same answers to round-off. Every warm stationary re-solve of a
     dense KKT system (≤ 400 rows) takes the lean path of solvers/warm.py, compiled or not.
     """
-    compiled, estimate_error = check_flag("compiled", compiled), check_flag("estimate_error", estimate_error)
+    if compiled is not False and compiled is not True:
+        compiled = check_flag("compiled", compiled)
+    if estimate_error is not True and estimate_error is not False:
+        estimate_error = check_flag("estimate_error", estimate_error)
     if tol is not None:
         return solve_to_tolerance(scene, params, tol=tol, mesh=mesh, intervals=intervals, degree=degree,
                                   method=method, start=start, vary=vary, transcription=transcription,
@@ -139,13 +142,19 @@ def solve(
         raise SceneError(f"method must be 'auto', 'minimize' or 'stationary', got {method!r}")
     scene, values, structure, nlp = _resolve(scene, params, intervals, degree, mesh, vary, transcription)
     pv = nlp.pvec(values)
-    x0, lam0 = _start(nlp, values, start)
-    vary = frozenset((vary,) if isinstance(vary, str) else vary)
-    follow = homotopy_applies(scene, nlp, values, method, start, homotopy)
+    if isinstance(start, Solution) and start.__dict__.get("_nlp") is nlp:
+        x0, lam0, own = start.x, start.lam, False  # (the start's own arrays, read only: copied for the ordinary path)
+    else:
+        (x0, lam0), own = _start(nlp, values, start), True
+    vary = vary if type(vary) is frozenset else frozenset((vary,) if isinstance(vary, str) else vary)
+    follow = homotopy is not False and (homotopy is not None or method == "auto") and \
+        homotopy_applies(scene, nlp, values, method, start, homotopy)  # (its answer: False where skipped)
     if method == "stationary" and start is not None and not follow:  # the lean warm path (solvers/warm.py)
         sol = warm_solve(values, structure, nlp, x0, lam0, pv, t0, vary, estimate_error, error_tol, compiled)
         if sol is not None:
             return sol
+    if not own:
+        x0, lam0 = np.array(x0), np.array(lam0)  # (warm_point's copies)
     try:
         candidates, iters, status = _candidates(nlp, values, pv, method, start is not None, x0, lam0)
         sols = [_certify(scene, values, structure, nlp, x, lam, res, pv, status, method, iters, t0, vary)

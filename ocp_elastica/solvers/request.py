@@ -53,9 +53,11 @@ class Plan:
         # solve does not pay for compiling them)
         self._fast, self._calls = not quick.clash(scene), 0
         self.quick = [_slow] * (len(scene.terms) + 1)
-        self._last: tuple | None = None  # (the values' kinds, the decisions, {name: kind}) of the last request
+        self._last: tuple | None = None  # (the values' kinds, the decisions, {name: kind}, the key) of the last request
         self._schedules: dict[frozenset[str], tuple[int, ...]] = {}
         self._structures: dict[tuple, tuple[Structure, tuple]] = {}
+        self._key: tuple | None = None  # the decisions of the last request (the tuple `decisions` returned) ...
+        self._hit: tuple | None = None  # ... and its (structure, NLP cache key)
         self.epoch = _EPOCH[0]
 
     def _compile(self) -> None:
@@ -72,7 +74,10 @@ class Plan:
         values = scene.params(params)
         self.check(values)
         key = self.decisions(values, self.check.changed)
-        hit = self._structures.get(key) if key is not None else None
+        if key is not None and key is self._key:  # (the decisions of the last request: its structure)
+            hit = self._hit
+        else:
+            hit = self._structures.get(key) if key is not None else None
         if hit is None:
             structure = configure(scene, values, self.vary)
             hit = (structure, nlp_key(structure, self.mesh))
@@ -80,6 +85,7 @@ class Plan:
                 if len(self._structures) >= STRUCTURES_KEPT:
                     self._structures.clear()
                 self._structures[key] = hit
+        self._key, self._hit = key, hit
         return scene, values, hit[0], get_nlp(hit[0], self.mesh, hit[1])
 
     def decisions(self, values: dict[str, Any], changed: set[str] | None) -> tuple | None:
@@ -89,10 +95,14 @@ class Plan:
         a decision fails to evaluate (configure then raises, or decides, itself)."""
         last = self._last if changed is not None else None
         out = list(last[1]) if last is not None else [None] * len(self.reads)
+        same = last is not None  # (every decision as at the last request)
         try:
             for j in range(len(self.reads)) if last is None else self._redo(changed):
                 made = self.quick[j](values)
-                out[j] = self._decide(j, values) if made is quick.SLOW else made
+                made = self._decide(j, values) if made is quick.SLOW else made
+                if made is not out[j]:  # (decisions are True, False or None: the same objects where equal)
+                    same = False
+                out[j] = made
         except Exception:  # noqa: BLE001 - (configure's own error, raised by configure itself)
             self._last = None
             return None
@@ -106,8 +116,12 @@ class Plan:
         if kinds is None:
             kind = {k: _kind(v) for k, v in values.items()}
             kinds = tuple(kind.values())
-        self._last = (kinds, out, kind)
-        return kinds, tuple(out)
+        elif same and kinds is last[0] and last[3] is not None:
+            self._last = (kinds, out, kind, last[3])
+            return last[3]  # (the very tuple returned for the last request: Plan.__call__ knows its structure)
+        key = (kinds, tuple(out))
+        self._last = (kinds, out, kind, key)
+        return key
 
     def _redo(self, changed: set[str]) -> tuple[int, ...]:
         """The decisions that read a changed name (or unknown names), kept per set of names."""

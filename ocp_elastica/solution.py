@@ -20,6 +20,7 @@ if TYPE_CHECKING:
 
 _GX, _GW = np.polynomial.legendre.leggauss(16)
 _GX, _GW = (_GX + 1) / 2, _GW / 2
+_F64 = np.dtype(float)
 
 
 @dataclass(frozen=True, eq=False)
@@ -51,7 +52,9 @@ class Solution:
     def build(cls, nlp: NLP, structure: Structure, values: dict[str, Any], x: np.ndarray, lam: np.ndarray,
               energy: float, certificate: Certificate, vary=()) -> Solution:
         """A Solution at the KKT point (x, λ) of `nlp` (its structure `structure`, equal in key)."""
-        x, lam = np.array(x, dtype=float), np.array(lam, dtype=float)
+        # (copies: float arrays by ndarray.copy, the rest converted)
+        x = x.copy() if type(x) is np.ndarray and x.dtype is _F64 else np.array(x, dtype=float)
+        lam = lam.copy() if type(lam) is np.ndarray and lam.dtype is _F64 else np.array(lam, dtype=float)
         x.setflags(write=False)
         lam.setflags(write=False)
         sol = cls.__new__(cls)  # the fields set at once (what the frozen dataclass's __init__ sets, one by one)

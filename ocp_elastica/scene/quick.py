@@ -31,7 +31,12 @@ def _numeric(num, plain):
                 return plain(*args)
         return float(num(*args))
 
-    return fn
+    def fn1(a, *rest):  # (one argument, the common case: no loop)
+        if rest or type(a) is not float:
+            return fn(a, *rest)
+        return float(num(a))
+
+    return fn1
 
 
 _NAMESPACE = dict(expr._NAMESPACE)

@@ -787,10 +787,15 @@ class ValuesCheck:
 
     def __call__(self, values: dict[str, Any]) -> None:
         """Raise as scene.check_admissible(values) would (SceneError, ExpressionError, Inadmissible)."""
+        self.checked(values, self._changed(values))
+
+    def checked(self, values: dict[str, Any], changed: set[str] | None) -> None:
+        """__call__ with the names changed since the last passing check known (what _changed(values) returns: the
+        caller's promise)."""
         self._calls += 1
         if self._calls == QUICK_AFTER and self._fast:
             self._compile()
-        scene, changed = self.scene, self._changed(values)
+        scene = self.scene
         if changed is not None and not changed:
             self.changed = changed
             return  # the values of the last passing check: every part passes again

@@ -22,7 +22,7 @@ from ..limits import check_mesh
 from ..nlp import NLP
 from ..scene import expr, quick
 from ..scene.model import Scene, pick
-from ..scene.validate import QUICK_AFTER, ValuesCheck, _names_of
+from ..scene.validate import QUICK_AFTER, ValuesCheck, _names_of, _same
 from ..transcription.radau import Mesh
 from .cache import get_nlp, nlp_key
 
@@ -57,6 +57,9 @@ class Plan:
         self._schedules: dict[frozenset[str], tuple[int, ...]] = {}
         self._structures: dict[tuple, tuple[Structure, tuple]] = {}
         self._key: tuple | None = None  # the decisions of the last request (the tuple `decisions` returned) ...
+        self._given: tuple | None = None  # (the parameters given, the values) of the last request that passed check
+        self._passes = {name: spec.passes() for name, spec in scene.parameters.items()}  # (ParamSpec.passes)
+        self._replacing = frozenset(name for name, spec in scene.parameters.items() if spec.replaces)
         self._hit: tuple | None = None  # ... and its (structure, NLP cache key)
         self.epoch = _EPOCH[0]
 
@@ -70,10 +73,16 @@ class Plan:
         self._calls += 1
         if self._calls == QUICK_AFTER and self._fast:
             self._compile()
-        scene = self.scene
-        values = scene.params(params)
-        self.check(values)
-        key = self.decisions(values, self.check.changed)
+        scene, check = self.scene, self.check
+        lane = self._lane(params)
+        if lane is not None:
+            values, changed = lane
+            check.checked(values, changed)
+        else:
+            values = scene.params(params)
+            check(values)
+        self._given = (dict(params), check._last) if type(params) is dict else None
+        key = self.decisions(values, check.changed)
         if key is not None and key is self._key:  # (the decisions of the last request: its structure)
             hit = self._hit
         else:
@@ -88,12 +97,43 @@ class Plan:
         self._key, self._hit = key, hit
         return scene, values, hit[0], get_nlp(hit[0], self.mesh, hit[1])
 
+    def _lane(self, params: Any) -> tuple[dict[str, Any], set[str]] | None:
+        """(values, the names changed) of a request that gives the same names as the last one that passed the
+        check, each with the same value (the same immutable object) or a float its parameter accepts as it is
+        (ParamSpec.passes: check returns it) and that replaces no other: scene.params(params) is then the last
+        values with those replaced, and the names changed (ValuesCheck._changed's) among them. None for any other
+        request (scene.params then reads it, with its errors)."""
+        last = self._given
+        if last is None or type(params) is not dict:
+            return None
+        given, prev = last
+        if prev is not self.check._last or len(params) != len(given):
+            return None
+        values, changed = None, set()
+        for name, v in params.items():
+            w = given.get(name, _ABSENT)
+            if v is w and type(v) in _IMMUTABLE:
+                continue
+            if w is _ABSENT or type(v) is not float or name in self._replacing:
+                return None
+            ok = self._passes[name]
+            if ok is None or not ok(v):
+                return None
+            if values is None:
+                values = dict(prev)
+            values[name] = v
+            if v is not prev[name] and not _same(v, prev[name]):
+                changed.add(name)
+        return (dict(prev) if values is None else values), changed
+
     def decisions(self, values: dict[str, Any], changed: set[str] | None) -> tuple | None:
         """What structure.configure decides from these values: the kind of every value (None, a choice, a
         number), whether each term applies (its `when`; a load: and is not exactly zero, unless varied), whether
         the weight is kept; those whose names did not change (`changed`: since the last request) kept. None where
         a decision fails to evaluate (configure then raises, or decides, itself)."""
         last = self._last if changed is not None else None
+        if last is not None and not changed and last[3] is not None:
+            return last[3]  # (no name changed: the decisions and kinds of the last request)
         out = list(last[1]) if last is not None else [None] * len(self.reads)
         same = last is not None  # (every decision as at the last request)
         try:
@@ -149,6 +189,10 @@ class Plan:
             numeric = {k: v for k, v in values.items() if v is not None}
             return not (expr.is_zero(_num(value, numeric)) and not _depends(value, self.vary))
         return True
+
+
+_ABSENT = object()  # (Plan._lane: a name the last request did not give)
+_IMMUTABLE = frozenset({float, int, str, bool, type(None)})  # (the same object: the same value)
 
 
 def _kind(v: Any) -> Any:

@@ -8,6 +8,7 @@ dataclass constructor (Solution fields), threadpoolctl's reading of the thread c
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -254,3 +255,65 @@ def test_the_planned_warm_resolve_gives_the_plain_answer_bitwise(monkeypatch):
     a, b = out
     assert np.array_equal(a.x, b.x) and np.array_equal(a.lam, b.lam) and a.energy == b.energy
     assert a.error_estimate == b.error_estimate and a.certificate.roundoff_moves == b.certificate.roundoff_moves
+
+
+def _lane_run():
+    """peel requests each differing from the one before in one given value: accepted floats, then values the full
+    checks refuse (a rule's bound, a parameter's range and magnitude, NaN, a string, None, an int), names added and
+    removed, a replacing name, and a 0-d array changed in place."""
+    bound = float(np.hypot(-3.0, -1.0)) + 4.5  # (w's upper bound at m0 = -3: m0²/2 + |P|)
+    box = np.array(3.5)
+    runs = [dict(PEEL), dict(PEEL, f1=-3.0 + 1e-14), dict(PEEL, f1=-3.0 + 2e-14), dict(PEEL, w=bound + 1e-9),
+            dict(PEEL, f1=-3.0 + 3e-14), dict(PEEL, w=-1.0), dict(PEEL, f1=2e7), dict(PEEL, f1=float("nan")),
+            dict(PEEL, f1="x"), dict(PEEL, f1=None), dict(PEEL, f1=-3), dict(PEEL, EI=2.0), dict(PEEL),
+            dict(PEEL, theta0=0.3), dict(PEEL, theta0=None), dict(PEEL, theta0=0.3), dict(PEEL, f1=-2.5),
+            dict(PEEL, unknown=1.0), dict(PEEL, w=box)]
+    yield from runs
+    box[()] = bound + 1.0  # (the same object, another value: refused)
+    yield dict(runs[-1])
+    yield dict(PEEL, w=4.0)
+
+
+def test_the_lane_of_a_run_accepts_and_refuses_as_the_plain_path(monkeypatch):
+    """Plan._lane (a request giving the names of the last one, new values as accepted floats): every request of a
+    run gives the plain path's values and structure, or its error with its message, whatever came before it."""
+    scene = oe.load("peel")
+    lanes = []
+    real = request.Plan._lane
+    monkeypatch.setattr(request.Plan, "_lane", lambda self, p: lanes.append(real(self, p)) or lanes[-1])
+    shape = request.Plan(scene, 1, 4, None, (), None)  # (its checks compiled from the QUICK_AFTER-th request)
+    for params in itertools.chain(_lane_run(), _lane_run()):  # (twice: the second run after the first's last)
+        want = _outcome(lambda p: driver._resolve_plain(scene, p, 1, 4, None, (), None), dict(params))
+        got = _outcome(shape, params)
+        assert got[0] == want[0], params
+        if got[0] != "ok":
+            assert got[1] == want[1], params
+            continue
+        values, structure = got[1][1], got[1][2]
+        assert list(values.items()) == list(want[1][1].items())
+        assert all(v is w or _same_bits(v, w) for v, w in zip(values.values(), want[1][1].values()))
+        assert structure.key() == want[1][2].key()
+    assert sum(lane is not None for lane in lanes) >= 6  # (the lane was taken, for accepted and refused values)
+
+
+def _same_bits(a, b) -> bool:
+    return type(a) is type(b) and (a == b if not isinstance(a, float) else a.hex() == b.hex())
+
+
+def test_a_warm_run_refuses_a_bad_value_as_a_cold_solve(monkeypatch):
+    """After a run of warm re-solves (the lane and the compiled checks taken), a value outside a rule's range and one
+    outside the parameter's range raise the errors, with the messages, of the plain check."""
+    kw = {"intervals": 1, "degree": 8, "error_tol": None}
+    start = oe.solve("peel", PEEL, **kw)
+    for k in range(12):
+        oe.solve("peel", dict(PEEL, f1=-3.0 + 1e-3 + k * 1e-14), method="stationary", start=start, **kw)
+    scene = oe.load("peel")
+    for bad in (dict(PEEL, w=20.0), dict(PEEL, w=-1.0), dict(PEEL, f1=float("inf"))):
+        with pytest.raises(SceneError) as plain:
+            values = scene.params(bad)
+            scene.check_admissible(values)
+        with pytest.raises(SceneError) as warm:
+            oe.solve("peel", bad, method="stationary", start=start, **kw)
+        assert type(warm.value) is type(plain.value) and str(warm.value) == str(plain.value)
+    again = oe.solve("peel", dict(PEEL, f1=-3.0 + 1e-3), method="stationary", start=start, **kw)
+    assert again.certificate.kkt_residual <= 1e-10

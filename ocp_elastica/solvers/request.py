@@ -57,10 +57,12 @@ class Plan:
         self._schedules: dict[frozenset[str], tuple[int, ...]] = {}
         self._structures: dict[tuple, tuple[Structure, tuple]] = {}
         self._key: tuple | None = None  # the decisions of the last request (the tuple `decisions` returned) ...
-        self._given: tuple | None = None  # (the parameters given, the values) of the last request that passed check
-        self._passes = {name: spec.passes() for name, spec in scene.parameters.items()}  # (ParamSpec.passes)
-        self._replacing = frozenset(name for name, spec in scene.parameters.items() if spec.replaces)
         self._hit: tuple | None = None  # ... and its (structure, NLP cache key)
+        # Plan._lane: (the parameters given, the ValuesCheck's values) of the last request that passed the check, each
+        # parameter's test of a float that its check returns as it is, the parameters that replace others
+        self._given: tuple | None = None
+        self._passes = {name: spec.passes() for name, spec in scene.parameters.items()}
+        self._replacing = frozenset(name for name, spec in scene.parameters.items() if spec.replaces)
         self.epoch = _EPOCH[0]
 
     def _compile(self) -> None:

@@ -329,12 +329,21 @@ def _lean(k: Kernel, x0: np.ndarray, lam0: np.ndarray, pv: np.ndarray, values: d
     return x, lam, iters, res, ext, (disc, comps, refined, cond, moves)
 
 
+_FUSED_MODULE: list = []  # [solvers/fused.py], imported on the first fused route
+
+
+def _fused_module():
+    from . import fused
+
+    _FUSED_MODULE.append(fused)
+    return fused
+
+
 def _route(k: Kernel, x0, lam0, pv, values: dict, estimate: bool):
     """The fused Function's route (solvers/fused.py) where it applies (FUSED, from the EXPAND_AFTER-th warm
     re-solve of the NLP), else or where it declines the lean route: _lean's tuple, or None."""
     if FUSED and k.solves >= EXPAND_AFTER:
-        from . import fused
-
+        fused = _FUSED_MODULE[0] if _FUSED_MODULE else _fused_module()  # (an import statement costs ~0.5 µs)
         got = fused.tried(k, x0, lam0, pv, values, estimate)
         if got is not None:
             return got

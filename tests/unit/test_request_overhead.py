@@ -242,8 +242,11 @@ def test_limited_sets_the_threads_where_the_environment_does_not_pin_them(monkey
 
 def test_the_planned_warm_resolve_gives_the_plain_answer_bitwise(monkeypatch):
     """The same warm re-solve through its plan and through _resolve_plain (plan disabled): the same bits."""
+    from ocp_elastica.solvers import warm
     from ocp_elastica.solvers.linalg import clear_memo
 
+    monkeypatch.setattr(warm, "FUSED", False)  # (both by one route, whatever re-solves earlier tests made: not the
+    monkeypatch.setattr(warm, "EXPAND_AFTER", 10**9)  # fused one, no switch to the SX expansions between the two)
     start = oe.solve("peel", PEEL, intervals=1, degree=8)
     out = []
     for planned in (True, False):

@@ -360,8 +360,8 @@ def attempt(k, x0: np.ndarray, lam0: np.ndarray, pv: np.ndarray, values: dict, e
 
 
 class _Layout:
-    """Where `attempt` reads the parts of a fused Function's output (its `slices`, `kept`) and what discretization
-    reads of the kernel (the companions' NLPs, the order credit): worked out once per Function."""
+    """Where `attempt` reads the parts of a fused Function's output (its `slices`, `kept`: offsets, the scalars'
+    indices) and the companions' NLPs discretization reports: worked out once per Function."""
 
     __slots__ = ("fn", "nx", "n", "kept", "info", "r", "K", "move", "xc", "x2", "ends", "chord", "starts", "lengths",
                  "energy", "ell", "companions")

@@ -226,6 +226,27 @@ def test_solution_build_sets_the_dataclass_fields():
     assert not built.x.flags.writeable and built.nlp is sol.nlp
 
 
+def test_the_warm_certificate_is_the_dataclass_constructors():
+    """warm._certificate (the fields set at once) gives what Certificate(**fields) gives: equal, the same fields in
+    the same order, frozen; and Certificate has no __post_init__ it would skip."""
+    from dataclasses import FrozenInstanceError
+
+    from ocp_elastica.solvers import warm
+    from ocp_elastica.solvers.certificate import Certificate
+
+    assert not hasattr(Certificate, "__post_init__")
+    for kw in ({"kkt_residual": 1e-13, "status": "converged", "method": "stationary", "iterations": 2,
+                "solve_time_s": 1e-4},
+               {"kkt_residual": 2e-13, "status": "converged", "method": "stationary", "iterations": 1,
+                "solve_time_s": 2e-4, "discretization": 1e-9, "roundoff": 1e-12, "error_estimate": 1e-9,
+                "roundoff_moves": {"gamma": 1e-12}}):
+        fast, plain = warm._certificate(**kw), Certificate(**kw)
+        assert fast == plain and list(vars(fast).items()) == list(vars(plain).items())
+        assert fast.to_dict() == plain.to_dict()
+        with pytest.raises(FrozenInstanceError):
+            fast.kkt_residual = 0.0
+
+
 def test_limited_sets_the_threads_where_the_environment_does_not_pin_them(monkeypatch):
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OCP_ELASTICA_BLAS_THREADS"):
         monkeypatch.delenv(var, raising=False)

@@ -325,7 +325,9 @@ def attempt(k, x0: np.ndarray, lam0: np.ndarray, pv: np.ndarray, values: dict, e
     (worked out once per Function), the scalars from one list (info)."""
     fn = function(k, estimate)
     flat = fn(x0, lam0, pv)[0]
-    lay = _layout(k, fn)
+    lay = k.__dict__.get("_fused_layout")  # (the last Function's layout; the others' in _layout's table)
+    if lay is None or lay.fn is not fn:
+        lay = k.__dict__["_fused_layout"] = _layout(k, fn)
     info = flat[lay.info].tolist()
     res, iters, bad, unfinished = info[0], info[1], info[2], info[3]
     if bad or unfinished:
@@ -353,7 +355,7 @@ def attempt(k, x0: np.ndarray, lam0: np.ndarray, pv: np.ndarray, values: dict, e
     disc = discretization(k, res, info, kept[lay.xc], kept[lay.x2], lay)
     if disc is None:
         return None
-    cond = roundoff(k, flat[lay.move])
+    cond = roundoff(k, flat[lay.move], lay.names)
     if cond is None:
         return None
     return x, lam, int(iters), res, ext, (disc[0], disc[1], None, *cond)
@@ -364,7 +366,7 @@ class _Layout:
     indices) and the companions' NLPs discretization reports: worked out once per Function."""
 
     __slots__ = ("fn", "nx", "n", "kept", "info", "r", "K", "move", "xc", "x2", "ends", "chord", "starts", "lengths",
-                 "energy", "ell", "companions")
+                 "energy", "ell", "companions", "names")
 
     def __init__(self, k, fn) -> None:
         sl = fn.slices
@@ -374,6 +376,7 @@ class _Layout:
             setattr(self, name, sl[name])
         self.energy, self.ell = sl["energy"].start, sl["ell"].start
         self.companions: tuple | None = None  # (found by companions_of, where the estimate is made)
+        self.names = k.reported()[1] if sl["move"].stop > sl["move"].start else None  # (the moves' names)
 
     def companions_of(self, k) -> tuple:
         """(the companion's NLP, the second companion's NLP or None): k.sub's kernels, kept there."""
@@ -440,10 +443,11 @@ def discretization(k, res: float, info: list, xc: np.ndarray, x2: np.ndarray,
     return float(max(d1 / credit, floor)), comps
 
 
-def roundoff(k, move: np.ndarray) -> tuple[float, dict] | None:
+def roundoff(k, move: np.ndarray, names: list | None = None) -> tuple[float, dict] | None:
     """warm.roundoff's (largest move, moves) from the fused Function's moves; None where one is not finite (the
-    lean route: a singular K)."""
-    names = k.reported()[1]
+    lean route: a singular K). names: the reported quantities' (k.reported()'s), where known."""
+    if names is None:
+        names = k.reported()[1]
     if not names:
         return 0.0, {}
     values = move.tolist()

@@ -114,7 +114,7 @@ class Plan:
         values, changed = None, set()
         for name, v in params.items():
             w = given.get(name, _ABSENT)
-            if v is w and type(v) in _IMMUTABLE:
+            if v is w and (type(v) is float or type(v) in _IMMUTABLE):
                 continue
             if w is _ABSENT or type(v) is not float or name in self._replacing:
                 return None

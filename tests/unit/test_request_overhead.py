@@ -318,6 +318,9 @@ def test_the_lane_of_a_run_accepts_and_refuses_as_the_plain_path(monkeypatch):
         assert all(v is w or _same_bits(v, w) for v, w in zip(values.values(), want[1][1].values()))
         assert structure.key() == want[1][2].key()
     assert sum(lane is not None for lane in lanes) >= 6  # (the lane was taken, for accepted and refused values)
+    shape.check(scene.params(dict(PEEL, f1=-2.0)))  # (the check used alone: the lane's last values are not its own)
+    assert shape._lane(dict(PEEL, w=4.0 + 1e-12)) is None
+    assert shape(dict(PEEL, w=4.0 + 1e-12))[1] == scene.params(dict(PEEL, w=4.0 + 1e-12))
 
 
 def _same_bits(a, b) -> bool:

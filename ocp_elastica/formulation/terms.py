@@ -187,6 +187,8 @@ class Assembly:
         # fixed phase: smooth fields against the fixed angle, the densities evaluated at the 8 points at once
         dens = _total(0.0, *(f(s0 + L * ca.DM(_GL_X), self.angle(i), 0.0) for f in fns))
         dens = dens if isinstance(dens, (ca.SX, ca.MX)) else ca.SX(dens)
+        if isinstance(J, ca.SX) and isinstance(dens, ca.SX) and dens.is_zero():
+            return J  # (J + L w 0 simplifies to J itself: the sum below would return this very node, ~0.4 ms later)
         for q, wg in enumerate(_GL_W):  # (summed point by point, as the loop over the points did)
             J = J + L * wg * (dens[q] if dens.numel() > 1 else dens)
         return J

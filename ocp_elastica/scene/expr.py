@@ -132,6 +132,7 @@ class _Floats(ast.NodeTransformer):
 @lru_cache(maxsize=4096)
 def _compiled(text: str):
     tree = parse(text)
+    numbers = []  # (Constant node, its value as a float) of the integer literals
     for node in ast.walk(tree):
         if not isinstance(node, _ALLOWED):
             raise ExpressionError(f"unsupported syntax {type(node).__name__} in {show(text)}")
@@ -139,12 +140,30 @@ def _compiled(text: str):
             not isinstance(node.func, ast.Name) or node.keywords
         ):
             raise ExpressionError(f"unsupported call in {show(text)}; allowed: {', '.join(sorted(_FUNCS))}")
-        if isinstance(node, ast.Constant) and not (
-            node.value is None or isinstance(node.value, (int, float, str))
-        ):
-            raise ExpressionError(f"unsupported constant in {show(text)}")
-    tree = ast.fix_missing_locations(_Floats(text).visit(tree))
+        if isinstance(node, ast.Constant):
+            numbers = _literal(node, text, numbers)
+    if numbers is None:  # a literal _Floats refuses: its message, in its order
+        tree = ast.fix_missing_locations(_Floats(text).visit(tree))
+    for node, v in numbers or ():  # what _Floats does (in place: the nodes keep their locations), ~3× faster
+        node.value = v
     return compile(tree, "<expression>", "eval")
+
+
+def _literal(node: ast.Constant, text: str, numbers: list | None) -> list | None:
+    """`numbers` with the integer literal `node` as a float appended (None, once a literal is one that _Floats
+    refuses); ExpressionError for an unsupported constant."""
+    v = node.value
+    if not (v is None or isinstance(v, (int, float, str))):
+        raise ExpressionError(f"unsupported constant in {show(text)}")
+    if numbers is None or isinstance(v, bool) or isinstance(v, str) or v is None:
+        return numbers
+    if isinstance(v, int):
+        try:
+            v = float(v)
+        except OverflowError:
+            return None
+        numbers.append((node, v))
+    return numbers if math.isfinite(v) else None
 
 
 _FAILURES = (ArithmeticError, ValueError, TypeError, NotImplementedError, RuntimeError, RecursionError, MemoryError)

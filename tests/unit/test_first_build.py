@@ -1,0 +1,100 @@
+"""The first solve's cheaper build steps give what the steps they replace gave.
+
+- expr._compiled turns integer literals into floats in place (no NodeTransformer pass): the same code object as
+  the transformer's tree, the same messages for the literals it refuses.
+- Assembly._phase_energy skips a fixed phase whose densities vanish: the same Π expression (the node the
+  point-by-point sum J + L w·0 returns), evaluated against the point-by-point sum on random inputs.
+"""
+
+import ast
+import copy
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from ocp_elastica.errors import ExpressionError
+from ocp_elastica.formulation import terms
+from ocp_elastica.formulation.structure import configure
+from ocp_elastica.nlp import NLP
+from ocp_elastica.scene import expr, model
+from ocp_elastica.transcription.mesh import Mesh
+
+TEXTS = ["2*x", "m0**2/(2*EI) - sqrt(f1**2 + f2**2) + (f1 if front == 'anchored' else 0)", "3", "2.5e-3*x + 1",
+         "theta0 is None and m0 != 0", "-1 + x**-2", "[1, 2.5, x]", "(1, 2)", "True + 1", "None", "'a' if x else 'b'",
+         "min(x, 2) + max(1, y) + atan2(3, 4)", "10**400", "1e999", "2 + 1e999", "9**9**9", "1j", "a.b", "f(x=1)",
+         "2 + (lambda: 1)()"]
+
+
+def _reference(text: str):
+    """expr._compiled as it was: the whitelist walk, then _Floats and fix_missing_locations on the tree."""
+    tree = copy.deepcopy(ast.parse(text.strip(), mode="eval"))
+    for node in ast.walk(tree):
+        if not isinstance(node, expr._ALLOWED):
+            raise ExpressionError(f"unsupported syntax {type(node).__name__} in {expr.show(text)}")
+        if isinstance(node, ast.Call) and (not isinstance(node.func, ast.Name) or node.keywords):
+            raise ExpressionError(f"unsupported call in {expr.show(text)}; allowed: {', '.join(sorted(expr._FUNCS))}")
+        if isinstance(node, ast.Constant) and not (node.value is None or isinstance(node.value, (int, float, str))):
+            raise ExpressionError(f"unsupported constant in {expr.show(text)}")
+    return compile(ast.fix_missing_locations(expr._Floats(text).visit(tree)), "<expression>", "eval")
+
+
+def _outcome(fn, text):
+    try:
+        code = fn(text)
+    except ExpressionError as exc:
+        return ("error", str(exc))
+    return ("code", code.co_code, code.co_consts, tuple(type(c) for c in code.co_consts), code.co_names)
+
+
+@pytest.mark.parametrize("text", TEXTS)
+def test_compiled_is_the_transformers_code(text):
+    expr._compiled.cache_clear()
+    expr.parse.cache_clear()
+    assert _outcome(expr._compiled, text) == _outcome(_reference, text)
+
+
+def test_compiled_values_are_floats():
+    """Integer literals evaluate as floats (2**0.5 would differ from an integer power otherwise; 7/2 is 3.5)."""
+    v = expr.evaluate("7/2 + 2**3", {})
+    assert v == 11.5 and isinstance(v, float)
+    assert math.isclose(expr.evaluate("x**2", {"x": 3}), 9.0, rel_tol=0, abs_tol=0)
+
+
+def _point_by_point(asm, J, i):
+    """Assembly._phase_energy of a fixed phase as it was: the densities summed at the 8 Gauss points always."""
+    fns = asm.densities.get(i, [])
+    L, s0 = asm.geometry.lengths[i], asm.geometry.starts[i]
+    dens = terms._total(0.0, *(f(s0 + L * ca.DM(terms._GL_X), asm.angle(i), 0.0) for f in fns))
+    dens = dens if isinstance(dens, (ca.SX, ca.MX)) else ca.SX(dens)
+    for q, wg in enumerate(terms._GL_W):
+        J = J + L * wg * (dens[q] if dens.numel() > 1 else dens)
+    return J
+
+
+@pytest.mark.parametrize("name", ["peel", "armscale", "adhered_compression"])
+def test_vanishing_fixed_phase_energy_is_the_sum(name, monkeypatch):
+    """Π and g of the whole SX graph with the vanishing fixed-phase sums skipped equal those summed point by point,
+    as expressions and evaluated at random (x, p)."""
+    scene = model.load(name)
+    structure = configure(scene, scene.params({}))
+    mesh = Mesh.uniform(3, 4)
+    new = NLP(structure, mesh, structured=False)
+    orig = terms.Assembly._phase_energy
+
+    def old(self, J, i):
+        if self.phases[i].kind == "free" or not self.densities.get(i):
+            return orig(self, J, i)
+        return _point_by_point(self, J, i)
+
+    monkeypatch.setattr(terms.Assembly, "_phase_energy", old)
+    ref = NLP(structure, mesh, structured=False)
+    assert str(new.f) == str(ref.f) and str(new.g) == str(ref.g)
+    rng = np.random.default_rng(3)
+    fa = ca.Function("a", [new.x, new.p], [new.f, new.g])
+    fb = ca.Function("b", [ref.x, ref.p], [ref.f, ref.g])
+    for _ in range(5):
+        x, p = rng.normal(size=new.nx), rng.uniform(0.5, 2.0, size=new.p.shape[0])
+        for a, b in zip(fa(x, p), fb(x, p)):
+            assert np.array_equal(np.array(a), np.array(b))

@@ -133,7 +133,7 @@ class NLP:
             self.fg = ca.Function("fg", [self.x, self.p], [self.f, self.g])
         else:
             X, P, _ = self._mx
-            gr = self.intervals.graph(X, P, 1.0, ca.DM.zeros(self.ng), level=0)
+            gr = self.intervals.inline(X, P, 1.0, ca.DM.zeros(self.ng), level=0)
             self.fg = self.intervals.function("fg", [X, P], [gr["f"], gr["g"]])
 
     @cached_property
@@ -183,7 +183,7 @@ class NLP:
     def _kkt_graph(self) -> tuple[Any, Any]:
         """(r, K) as MX of the per-interval graphs at (x, λ, p) = self._mx."""
         X, P, LAM = self._mx
-        gr = self.intervals.graph(X, P, 1.0, LAM)
+        gr = self.intervals.inline(X, P, 1.0, LAM)
         K = ca.blockcat([[gr["hess"], gr["jac"].T], [gr["jac"], ca.MX(self.ng, self.ng)]])
         return ca.vertcat(gr["grad"], gr["g"]), K
 

@@ -224,6 +224,11 @@ class IntervalNLP:
         """MX expressions at (X, P, σ, λ) (a call of `lag(level)`): f, g, and by level grad, jac, hess."""
         return dict(zip(self.KEYS[level], self.lag(level).call([X, P, SIG, LAM])))
 
+    def inline(self, X: Any, P: Any, SIG: Any, LAM: Any, level: int = 2) -> dict[str, Any]:
+        """As `graph`, the expressions built at (X, P, σ, λ) themselves (no `lag` Function and call of it): the
+        same operations on the same values, for a Function built once from them (fg, kkt: ~0.1-0.2 ms cheaper)."""
+        return self._graph(X, P, SIG, LAM, level)
+
     def _graph(self, X: Any, P: Any, SIG: Any, LAM: Any, level: int) -> dict[str, Any]:
         mu = self.mu(P, SIG, LAM)
         ints: list = [None] * self.nI

@@ -98,3 +98,29 @@ def test_vanishing_fixed_phase_energy_is_the_sum(name, monkeypatch):
         x, p = rng.normal(size=new.nx), rng.uniform(0.5, 2.0, size=new.p.shape[0])
         for a, b in zip(fa(x, p), fb(x, p)):
             assert np.array_equal(np.array(a), np.array(b))
+
+
+@pytest.mark.parametrize("name, intervals, degree", [("peel", 10, 6), ("armscale", 4, 8), ("heavy_column", 3, 5)])
+def test_inline_graphs_are_the_lag_calls(name, intervals, degree):
+    """fg and kkt built on the inlined per-interval graphs (IntervalNLP.inline) evaluate bitwise as the Functions
+    built on a call of the `lag` Function (IntervalNLP.graph) did, unexpanded and expanded, at random points."""
+    scene = model.load(name)
+    nlp = NLP(configure(scene, scene.params({})), Mesh.uniform(intervals, degree))
+    assert nlp.intervals is not None
+    X, P, LAM = nlp._mx
+    iv = nlp.intervals
+    g0 = iv.graph(X, P, 1.0, ca.DM.zeros(nlp.ng), level=0)
+    fg_ref = ca.Function("fg", [X, P], [g0["f"], g0["g"]])
+    gr = iv.graph(X, P, 1.0, LAM)
+    K = ca.blockcat([[gr["hess"], gr["jac"].T], [gr["jac"], ca.MX(nlp.ng, nlp.ng)]])
+    kkt_ref = ca.Function("kkt", [X, LAM, P], [ca.vertcat(gr["grad"], gr["g"]), K])
+    assert kkt_ref.sparsity_out(1) == nlp.kkt.sparsity_out(1)
+    rng = np.random.default_rng(7)
+    pairs = [(nlp.fg, fg_ref, 2), (nlp.kkt, kkt_ref, 3), (nlp.kkt.expand(), kkt_ref.expand(), 3)]
+    for _ in range(4):
+        x, lam = rng.normal(size=nlp.nx), rng.normal(size=nlp.ng)
+        p = rng.uniform(0.5, 2.0, size=nlp.p.shape[0])
+        for new, ref, nargs in pairs:
+            args = (x, p) if nargs == 2 else (x, lam, p)
+            for a, b in zip(new(*args), ref(*args)):
+                assert np.array_equal(np.array(a), np.array(b))

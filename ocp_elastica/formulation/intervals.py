@@ -116,7 +116,7 @@ def _interval_functions(asm: Assembly, i: int, entries: list, G: Any, p: Any, V0
     the local (row, col) of the nonzeros of ∂F/∂z and of ∇²_z μᵀF)."""
     d1 = V0.shape[1]
     th, dat = ca.SX.sym("th", d1), ca.SX.sym("dat", nq * (2 + d1))
-    sel = _selection(scipy.sparse.csr_matrix(V0))
+    sel = _dense_selection(V0)
     th_q = th[sel] if isinstance(sel, list) else ca.mtimes(sel, th)
     Dk = ca.reshape(dat[2 * nq :], nq, d1)
     F = ca.vertcat(*[asm.quadrature(i, fns, dat[:nq], dat[nq : 2 * nq], th_q, Dk, th) for _, fns in entries])
@@ -134,6 +134,15 @@ def _interval_functions(asm: Assembly, i: int, entries: list, G: Any, p: Any, V0
     fns = tuple(ca.Function(f"interval{i}_{k}", [th, dat, Gu, p, mu], outs[: k + 1]) for k in range(3))
     rc = tuple(tuple(np.array(a, dtype=int) for a in M.sparsity().get_triplet()) for M in (Jz, Hz))
     return fns, used, rc
+
+
+def _dense_selection(V0: np.ndarray) -> Any:
+    """terms._selection(csr_matrix(V0)) of a dense array: the column of each row's single 1 as an index list where
+    every row is one (a value operator that picks nodes), without building the sparse matrix (~0.1 ms)."""
+    nz = V0 != 0
+    if V0.ndim == 2 and np.all(nz.sum(axis=1) == 1) and np.all(V0[nz] == 1.0):
+        return [int(c) for c in np.argmax(nz, axis=1)]
+    return _selection(scipy.sparse.csr_matrix(V0))
 
 
 def asm_offset(asm: Assembly) -> int:

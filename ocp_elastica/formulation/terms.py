@@ -26,8 +26,9 @@ import casadi as ca
 import numpy as np
 
 from ..scene import expr
+from ..transcription.base import _leggauss
 
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
+_GL_X, _GL_W = _leggauss(8)  # (numpy's leggauss(8), kept: the transcriptions' gauss(8) and radau(6) read it too)
 _GL_X, _GL_W = (_GL_X + 1) / 2, _GL_W / 2  # fixed phases: smooth fields against a constant angle
 
 # constraint row order (the order of g): clamps, spans, chords, pins, links

@@ -16,7 +16,7 @@ from functools import cache, lru_cache
 import numpy as np
 import scipy.sparse
 
-from .base import NodalScheme, Transcription, barycentric, lagrange_basis
+from .base import NodalScheme, Transcription, _leggauss, barycentric, lagrange_basis
 from .mesh import Mesh
 
 MAX_DEGREE = 12
@@ -55,7 +55,7 @@ def radau(degree: int) -> RadauScheme:
     t = np.concatenate([[0.0], c])
     bary, diff = barycentric(t)
     # Radau weights: integrals of the Lagrange basis on the collocation points.
-    xg, wg = np.polynomial.legendre.leggauss(degree + 2)
+    xg, wg = _leggauss(degree + 2)  # (numpy's, computed once per count)
     xg, wg = (xg + 1) / 2, wg / 2
     weights = np.empty(degree)
     for j in range(degree):

@@ -124,3 +124,38 @@ def test_inline_graphs_are_the_lag_calls(name, intervals, degree):
             args = (x, p) if nargs == 2 else (x, lam, p)
             for a, b in zip(new(*args), ref(*args)):
                 assert np.array_equal(np.array(a), np.array(b))
+
+
+@pytest.mark.parametrize("V0", [np.eye(4)[[1, 2, 3]], np.eye(5)[[0, 2, 4, 4]], np.array([[0.0, 1.0], [0.5, 0.5]]),
+                                np.array([[0.0, 2.0], [1.0, 0.0]]), np.array([[1.0, 1.0], [0.0, 1.0]]),
+                                np.array([[-0.0, 1.0], [1.0, 0.0]])])
+def test_dense_selection_is_the_sparse_ones(V0):
+    """intervals._dense_selection(V0) is terms._selection(csr_matrix(V0)): an index list for a node-picking operator,
+    the same sparse DM otherwise."""
+    import scipy.sparse
+
+    from ocp_elastica.formulation import intervals
+
+    a, b = intervals._dense_selection(V0), terms._selection(scipy.sparse.csr_matrix(V0))
+    assert type(a) is type(b)
+    if isinstance(a, list):
+        assert a == b
+    else:
+        assert a.sparsity() == b.sparsity() and np.array_equal(np.array(a), np.array(b))
+
+
+@pytest.mark.parametrize("points", [3, 8, 10])
+def test_gauss_legendre_shared_is_numpys(points):
+    """The cached Gauss–Legendre rule the transcriptions, radau() and the fixed phases read is numpy's leggauss."""
+    from ocp_elastica.transcription import base
+    from ocp_elastica.transcription.radau import radau
+
+    xg, wg = np.polynomial.legendre.leggauss(points)
+    cx, cw = base._leggauss(points)
+    assert np.array_equal(xg, cx) and np.array_equal(wg, cw)
+    if points == 8:
+        assert np.array_equal(terms._GL_X, (xg + 1) / 2) and np.array_equal(terms._GL_W, wg / 2)
+        sch = radau(6)  # its weights from leggauss(8): exact for the monomials of degree ≤ 2d − 2 = 10
+        c = sch.nodes[1:]
+        for m in range(11):
+            assert abs(sch.weights @ c**m - 1.0 / (m + 1)) <= 1e-15

@@ -55,6 +55,13 @@ def show(text: Any, limit: int = 60) -> str:
 @lru_cache(maxsize=1024)
 def parse(text: str) -> ast.Expression:
     """The syntax tree of `text`, within the size and depth limits."""
+    return _parsed(text)[0]
+
+
+@lru_cache(maxsize=1024)
+def _parsed(text: str) -> tuple[ast.Expression, frozenset[str], list | None]:
+    """(parse(text), names(text), the integer literals as floats (_compiled's, None where its checks refuse a node)):
+    collected by the one walk that checks the size."""
     text = str(text).strip()
     if len(text) > MAX_CHARS:
         raise ExpressionError(f"expression {show(text)} is too long: at most {MAX_CHARS} characters")
@@ -64,12 +71,13 @@ def parse(text: str) -> ast.Expression:
         raise ExpressionError(f"cannot parse expression {show(text)}: {exc.msg}") from None
     except (RecursionError, MemoryError, ValueError):
         raise ExpressionError(f"expression {show(text)} is nested too deeply: at most {MAX_DEPTH} levels") from None
-    _check_size(tree, text)
-    return tree
+    return (tree, *_check_size(tree, text))
 
 
-def _check_size(tree: ast.AST, text: str) -> None:
-    count, stack = 0, [(tree, 0)]
+def _check_size(tree: ast.AST, text: str) -> tuple[frozenset[str], list | None]:
+    """(the free names of the tree, as `names`; the integer literals as floats, as `_screen`); ExpressionError beyond
+    the size or depth limits."""
+    count, stack, found, numbers = 0, [(tree, 0)], set(), []
     while stack:
         node, depth = stack.pop()
         count += 1
@@ -77,17 +85,39 @@ def _check_size(tree: ast.AST, text: str) -> None:
             raise ExpressionError(f"expression {show(text)} is too large: at most {MAX_NODES} syntax nodes")
         if depth > MAX_DEPTH:
             raise ExpressionError(f"expression {show(text)} is nested too deeply: at most {MAX_DEPTH} levels")
+        if isinstance(node, ast.Name):
+            found.add(node.id)
+        if numbers is not None:
+            numbers = _screen(node, numbers)
         stack.extend((child, depth + 1) for child in ast.iter_child_nodes(node))
+    return frozenset(n for n in found if n not in _FUNCS and n not in _CONSTS), numbers
+
+
+def _screen(node: ast.AST, numbers: list) -> list | None:
+    """`numbers` with (node, its value as a float) appended for an integer literal; None where _compiled's whitelist
+    or _Floats refuses the node (then _compiled takes its checking walk, for the message)."""
+    if not isinstance(node, _ALLOWED):
+        return None
+    if isinstance(node, ast.Call) and (not isinstance(node.func, ast.Name) or node.keywords):
+        return None
+    if not isinstance(node, ast.Constant):
+        return numbers
+    v = node.value
+    if v is None or isinstance(v, (bool, str)):
+        return numbers
+    if isinstance(v, int):
+        try:
+            numbers.append((node, float(v)))
+        except OverflowError:
+            return None
+        return numbers
+    return numbers if isinstance(v, float) and math.isfinite(v) else None
 
 
 @lru_cache(maxsize=4096)
 def names(text: str) -> frozenset[str]:
     """The free names an expression refers to (functions and constants excluded)."""
-    return frozenset(
-        n.id
-        for n in ast.walk(parse(text))
-        if isinstance(n, ast.Name) and n.id not in _FUNCS and n.id not in _CONSTS
-    )
+    return _parsed(text)[1]
 
 
 def _is_sym(x: Any) -> bool:
@@ -131,8 +161,17 @@ class _Floats(ast.NodeTransformer):
 
 @lru_cache(maxsize=4096)
 def _compiled(text: str):
-    tree = parse(text)
-    numbers = []  # (Constant node, its value as a float) of the integer literals
+    tree, _, numbers = _parsed(text)
+    if numbers is None:  # a node the checks refuse: their walk, for the message
+        return _checked_compile(text, tree)
+    for node, v in numbers:  # what _Floats does (in place: the nodes keep their locations), ~3× faster
+        node.value = v
+    return compile(tree, "<expression>", "eval")
+
+
+def _checked_compile(text: str, tree: ast.Expression):
+    """_compiled of a tree that the whitelist or _Floats refuses somewhere: ExpressionError, their message."""
+    numbers: list | None = []  # (Constant node, its value as a float) of the integer literals
     for node in ast.walk(tree):
         if not isinstance(node, _ALLOWED):
             raise ExpressionError(f"unsupported syntax {type(node).__name__} in {show(text)}")

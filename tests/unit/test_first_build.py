@@ -51,7 +51,7 @@ def _outcome(fn, text):
 @pytest.mark.parametrize("text", TEXTS)
 def test_compiled_is_the_transformers_code(text):
     expr._compiled.cache_clear()
-    expr.parse.cache_clear()
+    expr._parsed.cache_clear()
     assert _outcome(expr._compiled, text) == _outcome(_reference, text)
 
 

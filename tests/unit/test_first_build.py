@@ -159,3 +159,22 @@ def test_gauss_legendre_shared_is_numpys(points):
         c = sch.nodes[1:]
         for m in range(11):
             assert abs(sch.weights @ c**m - 1.0 / (m + 1)) <= 1e-15
+
+
+@pytest.mark.parametrize("text", [t for t in TEXTS if t not in ("a.b",)] + ["sin(s) * EI + pi - x", "f1 if front == 'a' else w"])
+def test_names_are_the_walks(text):
+    """expr.names (collected by the size check's walk) is the set of free names an ast.walk of the tree finds."""
+    expr._parsed.cache_clear()
+    expr.names.cache_clear()
+    tree = ast.parse(text, mode="eval")
+    ref = frozenset(n.id for n in ast.walk(tree) if isinstance(n, ast.Name)
+                    and n.id not in expr._FUNCS and n.id not in expr._CONSTS)
+    assert expr.names(text) == ref
+
+
+@pytest.mark.parametrize("text, message", [("+".join(["x"] * 250), "too large"), ("-" * 45 + "x", "nested too deeply")])
+def test_size_limits_still_refused(text, message):
+    expr._parsed.cache_clear()
+    expr.names.cache_clear()
+    with pytest.raises(ExpressionError, match=message):
+        expr.names(text)

@@ -172,7 +172,7 @@ def test_names_are_the_walks(text):
     assert expr.names(text) == ref
 
 
-@pytest.mark.parametrize("text, message", [("+".join(["x"] * 250), "too large"), ("-" * 45 + "x", "nested too deeply")])
+@pytest.mark.parametrize("text, message", [("[" + ",".join(["x"] * 450) + "]", "too large"), ("-" * 45 + "x", "nested too deeply")])
 def test_size_limits_still_refused(text, message):
     expr._parsed.cache_clear()
     expr.names.cache_clear()

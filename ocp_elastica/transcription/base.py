@@ -69,11 +69,25 @@ def lagrange_basis(sch: Any, x: np.ndarray, derivative: int = 0) -> np.ndarray:
     t = sch.nodes
     n = t.size
     x = np.asarray(x, dtype=float)
+    if derivative == 0:
+        return _values_basis(x.ravel(), t, sch.bary)
     out = np.empty((x.size, n))
     for j in range(n):  # the product formula (stable enough for d ≤ 12 on [0, 1])
         others = [k for k in range(n) if k != j]
         out[:, j] = _product_derivative(x, t, others, derivative) * sch.bary[j]
     return out
+
+
+def _values_basis(x: np.ndarray, t: np.ndarray, bary: np.ndarray) -> np.ndarray:
+    """lagrange_basis(…, derivative=0): out[:, j] = Π_{k ≠ j} (x − t_k) · bary_j, the factors multiplied in the
+    order of k as the loop over j did (one reduction over all j at once: the same products, bitwise)."""
+    n = t.size
+    if n == 1:
+        return np.ones((x.size, 1)) * bary[0]
+    others = np.array([[k for k in range(n) if k != j] for j in range(n)])  # (n, n − 1)
+    diff = x[None, :] - t[:, None]  # (n, m): x − t_k, row k
+    prods = np.multiply.reduce(diff[others.T], axis=0)  # (n, m): over the n − 1 factors in order
+    return (prods * bary[:, None]).T.copy()
 
 
 def _product_derivative(x: np.ndarray, t: np.ndarray, others: list[int], derivative: int) -> np.ndarray:

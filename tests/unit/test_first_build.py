@@ -161,7 +161,7 @@ def test_gauss_legendre_shared_is_numpys(points):
             assert abs(sch.weights @ c**m - 1.0 / (m + 1)) <= 1e-15
 
 
-@pytest.mark.parametrize("text", [t for t in TEXTS if t not in ("a.b",)] + ["sin(s) * EI + pi - x", "f1 if front == 'a' else w"])
+@pytest.mark.parametrize("text", [t for t in TEXTS if t != "a.b"] + ["sin(s) * EI + pi - x", "f1 if c == 'a' else w"])
 def test_names_are_the_walks(text):
     """expr.names (collected by the size check's walk) is the set of free names an ast.walk of the tree finds."""
     expr._parsed.cache_clear()
@@ -172,9 +172,31 @@ def test_names_are_the_walks(text):
     assert expr.names(text) == ref
 
 
-@pytest.mark.parametrize("text, message", [("[" + ",".join(["x"] * 450) + "]", "too large"), ("-" * 45 + "x", "nested too deeply")])
+@pytest.mark.parametrize("text, message", [("[" + ",".join(["x"] * 450) + "]", "too large"),
+                                           ("-" * 45 + "x", "nested too deeply")])
 def test_size_limits_still_refused(text, message):
     expr._parsed.cache_clear()
     expr.names.cache_clear()
     with pytest.raises(ExpressionError, match=message):
         expr.names(text)
+
+
+@pytest.mark.parametrize("family", ["radau", "lobatto"])
+def test_values_basis_is_the_product_loop(family):
+    """lagrange_basis(…, 0) (one reduction over all j) is bitwise the loop over j of the product formula, and
+    interpolates: Σ_j ℓ_j(x) t_j^m = x^m for m ≤ d (to round-off)."""
+    from ocp_elastica.transcription import base
+    from ocp_elastica.transcription.mesh import families
+
+    rng = np.random.default_rng(11)
+    for d in range(1 if family == "radau" else 2, 13):
+        sch = families()[family].local_rule(d)
+        for x in (rng.uniform(0.0, 1.0, 23), sch.nodes, np.array([0.25])):
+            ref = np.empty((x.size, sch.nodes.size))
+            for j in range(sch.nodes.size):
+                others = [k for k in range(sch.nodes.size) if k != j]
+                ref[:, j] = base._product_derivative(x, sch.nodes, others, 0) * sch.bary[j]
+            out = base.lagrange_basis(sch, x)
+            assert out.shape == ref.shape and np.array_equal(out, ref)
+            for m in range(d + 1):
+                assert np.max(np.abs(out @ sch.nodes**m - x**m)) <= 1e-11

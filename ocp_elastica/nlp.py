@@ -118,7 +118,7 @@ class NLP:
         self.aux_slice, self.position_index = lay.aux_slice, lay.position_index
 
     def _functions(self, asm, env: dict) -> None:
-        """The CasADi Functions of the NLP: ends, geometry, (Π, g), the chord (fields and weight on first use)."""
+        """The CasADi Functions of the NLP: ends, (Π, g), the chord (geometry, fields and weight on first use)."""
         st, geo = self.structure, asm.geometry
         self._loads = asm.loads
         th_start = asm.boundary_theta(0, "start")
@@ -126,15 +126,20 @@ class NLP:
         self.ends = ca.Function("ends", [self.x, self.p], [ca.vertcat(th_start, th_end)])
         self.chord = self._chord_mapped(asm, geo) if self.intervals else ca.Function(
             "chord", [self.x, self.p], [self._chord(asm, geo)])
-        self.geometry = ca.Function(
-            "geometry", [self.x, self.p], [ca.vertcat(*geo.starts), ca.vertcat(*geo.lengths), geo.ell]
-        )
         if self.intervals is None:
             self.fg = ca.Function("fg", [self.x, self.p], [self.f, self.g])
         else:
             X, P, _ = self._mx
             gr = self.intervals.inline(X, P, 1.0, ca.DM.zeros(self.ng), level=0)
             self.fg = self.intervals.function("fg", [X, P], [gr["f"], gr["g"]])
+
+    @cached_property
+    def geometry(self) -> ca.Function:
+        """(x, p) ↦ (phase starts, phase lengths, ℓ) (built on first use: an error estimate's companion needs none)."""
+        with SYMBOLIC:
+            geo = self._parts[1]
+            outs = [ca.vertcat(*geo.starts), ca.vertcat(*geo.lengths), geo.ell]
+            return ca.Function("geometry", [self.x, self.p], outs)
 
     @cached_property
     def fields(self) -> ca.Function:

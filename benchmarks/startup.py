@@ -221,9 +221,13 @@ def main() -> None:
               f"modules `ocp-elastica solve peel --json` loads among {HEAVY}: {loaded(env, CLI_RUN)}"]
     if args.baseline:
         b, bf = res["ocp-elastica solve peel --json [baseline]"], res[FIRST_KINDS[0] + " [baseline]"]
+        cbf = res_cpu[FIRST_KINDS[0] + " [baseline]"]
         lines.append(f"baseline {args.baseline}: its whole process / (import scipy + solve_bvp once): wall "
                      f"{b['median'] / bvp['median']:.2f} (medians); its first solve / solve_bvp: wall "
-                     f"{bf['median'] / res[FIRST_KINDS[1]]['median']:.2f} (medians)")
+                     f"{bf['median'] / res[FIRST_KINDS[1]]['median']:.2f} (medians), "
+                     f"{bf['min'] / res[FIRST_KINDS[1]]['min']:.2f} (minima); CPU "
+                     f"{cbf['median'] / res_cpu[FIRST_KINDS[1]]['median']:.2f} (medians), "
+                     f"{cbf['min'] / res_cpu[FIRST_KINDS[1]]['min']:.2f} (minima)")
     if args.phases:
         lines += phases(env, args.rounds)
     md = "\n".join(lines) + "\n"

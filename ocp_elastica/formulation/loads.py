@@ -33,6 +33,8 @@ class LeverLoads:
             return
         for i in range(len(asm.phases)):
             before = i < geo.anchor
+            if loads.lever_vanishes(before):
+                continue  # (Φ·t = 0 t₁ + 0 t₂: the density would add exact zeros, which Π's expression drops)
             asm.add_density(i, lambda s, th, dth, b=before, i=i: _along(loads.lever(s, b, geo.ell), asm.tangent(i, th)))
 
 

@@ -57,6 +57,10 @@ class Loads:
             phi = [phi[0] + w * self.g_hat[0], phi[1] + w * self.g_hat[1]]
         return phi
 
+    def lever_vanishes(self, before: bool) -> bool:
+        """Whether Φ is identically [0.0, 0.0] on that side of the anchor: no end force there and no weight."""
+        return not self.forces["start" if before else "end"] and self.q is None and self.q_along is None
+
     def carried(self, s, before: bool, ell):
         """± the weight between s and the free end: ∫₀ˢ q before the anchor, −∫ₛ^ℓ q after it."""
         if self.q_along is None:

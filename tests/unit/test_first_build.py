@@ -200,3 +200,42 @@ def test_values_basis_is_the_product_loop(family):
             assert out.shape == ref.shape and np.array_equal(out, ref)
             for m in range(d + 1):
                 assert np.max(np.abs(out @ sch.nodes**m - x**m)) <= 1e-11
+
+
+def _old_lever_build(self, asm):
+    """LeverLoads.build as it was: a lever density on every phase, vanishing levers included."""
+    from ocp_elastica.formulation import loads as loads_mod
+
+    loads, geo = asm.loads, asm.geometry
+    if not loads.any:
+        return
+    for i in range(len(asm.phases)):
+        before = i < geo.anchor
+        asm.add_density(i, lambda s, th, dth, b=before, i=i: loads_mod._along(loads.lever(s, b, geo.ell),
+                                                                             asm.tangent(i, th)))
+
+
+@pytest.mark.parametrize("name", model.catalogue())
+def test_vanishing_levers_leave_the_same_nlp(name, monkeypatch):
+    """Skipping the lever density where Φ ≡ 0 (no end force on that side of the anchor, no weight) leaves Π and g
+    the same expressions (whole graph) and fg, kkt the same values (per-interval graphs) at random points."""
+    from ocp_elastica.formulation import intervals
+    from ocp_elastica.formulation import loads as loads_mod
+
+    scene = model.load(name)
+    structure = configure(scene, scene.params({}))
+    mesh = Mesh.uniform(3, 4)
+    intervals._SHARED.clear()
+    new = [NLP(structure, mesh, structured=s) for s in (False, True)]
+    monkeypatch.setattr(loads_mod.LeverLoads, "build", _old_lever_build)
+    intervals._SHARED.clear()
+    ref = [NLP(structure, mesh, structured=s) for s in (False, True)]
+    intervals._SHARED.clear()
+    assert str(new[0].f) == str(ref[0].f) and str(new[0].g) == str(ref[0].g)
+    rng = np.random.default_rng(5)
+    for _ in range(3):
+        x, lam = rng.normal(size=new[1].nx), rng.normal(size=new[1].ng)
+        p = rng.uniform(0.5, 2.0, size=new[1].p.shape[0])
+        for a, b in [(new[1].fg(x, p), ref[1].fg(x, p)), (new[1].kkt(x, lam, p), ref[1].kkt(x, lam, p))]:
+            for u, v in zip(a, b):
+                assert np.array_equal(np.array(u), np.array(v))

@@ -26,8 +26,9 @@ import casadi as ca
 import numpy as np
 
 from ..scene import expr
+from ..transcription.base import _leggauss
 
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
+_GL_X, _GL_W = _leggauss(8)  # (numpy's leggauss(8), kept: the transcriptions' gauss(8) and radau(6) read it too)
 _GL_X, _GL_W = (_GL_X + 1) / 2, _GL_W / 2  # fixed phases: smooth fields against a constant angle
 
 # constraint row order (the order of g): clamps, spans, chords, pins, links
@@ -55,6 +56,10 @@ class Loads:
             w = self.carried(s, before, ell)
             phi = [phi[0] + w * self.g_hat[0], phi[1] + w * self.g_hat[1]]
         return phi
+
+    def lever_vanishes(self, before: bool) -> bool:
+        """Whether Φ is identically [0.0, 0.0] on that side of the anchor: no end force there and no weight."""
+        return not self.forces["start" if before else "end"] and self.q is None and self.q_along is None
 
     def carried(self, s, before: bool, ell):
         """± the weight between s and the free end: ∫₀ˢ q before the anchor, −∫ₛ^ℓ q after it."""
@@ -187,6 +192,8 @@ class Assembly:
         # fixed phase: smooth fields against the fixed angle, the densities evaluated at the 8 points at once
         dens = _total(0.0, *(f(s0 + L * ca.DM(_GL_X), self.angle(i), 0.0) for f in fns))
         dens = dens if isinstance(dens, (ca.SX, ca.MX)) else ca.SX(dens)
+        if isinstance(J, ca.SX) and isinstance(dens, ca.SX) and dens.is_zero():
+            return J  # (J + L w 0 simplifies to J itself: the sum below would return this very node, ~0.4 ms later)
         for q, wg in enumerate(_GL_W):  # (summed point by point, as the loop over the points did)
             J = J + L * wg * (dens[q] if dens.numel() > 1 else dens)
         return J

@@ -8,9 +8,10 @@ run in one process on the same load). The variants: the default warm path in the
 sequence (its fused Function compiled to C in the background and adopted: steady.settle), the same re-solve
 on CasADi's virtual machine (the first fused.COMPILE_AFTER re-solves of an NLP, or OCP_ELASTICA_COMPILE=never:
 steady.on_vm), `compiled=True`, and without the estimate. Each contender runs IN_A_ROW consecutive calls per
-round (at the same point; solve_bvp from the same previous solution), timed per call: a single call right
-after another contender's pays for the caches that one flushed (~50 µs on these 50-150 µs re-solves, whichever
-variant comes first after solve_bvp), which would rank the variants by their position in the round. Medians
+round (at the same point; solve_bvp from the same previous solution), timed per call, solve_bvp first and the
+variants in an order rotated by one each round (`rotated`): the calls right after solve_bvp's pay for the
+caches it flushed (~15-30 µs per call over a block of 10 on these 40-200 µs re-solves, whichever variant it
+is), which in a fixed order would rank the variants by their position. Medians
 (min–max) of the rounds; ratios are solve_bvp's median over each median.
 """
 
@@ -19,11 +20,12 @@ from __future__ import annotations
 import importlib
 import sys
 import tempfile
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from bench_common import IN_A_ROW, interleaved, ms
+from bench_common import IN_A_ROW, ms, stats
 from steady import on_vm, settle
 
 
@@ -78,17 +80,36 @@ def compare(scene: str, oe: Any, base: Any | None, p: dict, p_next: dict, mesh: 
         b0 = there(p, mesh, None, True)
         fns["base warm"] = lambda: there(p_next, mesh, b0, True)
         fns["base warm, no estimate"] = lambda: there(p_next, mesh, b0, False)
-    st = interleaved({k: (lambda f=f: [f() for _ in range(IN_A_ROW)]) for k, f in fns.items()}, rounds)
+    st = rotated({k: (lambda f=f: [f() for _ in range(IN_A_ROW)]) for k, f in fns.items()}, rounds)
     st = {k: {q: v / IN_A_ROW if q != "n" else v for q, v in d.items()} for k, d in st.items()}  # (per call)
     bvp = st["solve_bvp warm"]["median"]
     ratios = {k: bvp / v["median"] for k, v in st.items() if k != "solve_bvp warm"}
     return {"rounds": rounds, "in_a_row": IN_A_ROW, "times": st, "ratios": ratios}
 
 
+def rotated(fns: dict[str, Callable[[], Any]], rounds: int) -> dict[str, dict[str, float]]:
+    """bench_common.interleaved with the first contender (solve_bvp) first in every round and the others in an
+    order rotated by one each round: every variant follows solve_bvp equally often (the call right after it
+    pays for the caches it flushed), so that the variants' medians compare their work, not their positions."""
+    names = list(fns)
+    head, rest = names[0], names[1:]
+    for fn in fns.values():
+        fn()
+    times: dict[str, list[float]] = {k: [] for k in names}
+    for i in range(rounds):
+        j = i % len(rest) if rest else 0
+        for k in [head, *rest[j:], *rest[:j]]:
+            t0 = time.perf_counter()
+            fns[k]()
+            times[k].append(time.perf_counter() - t0)
+    return {k: stats(v) for k, v in times.items()}
+
+
 def table(c: dict[str, Any], base: str | None) -> str:
     """The comparison as a markdown table."""
     lines = ["", f"Warm re-solve variants, {c['rounds']} interleaved rounds with solve_bvp warm, "
-             f"{c.get('in_a_row', 1)} consecutive calls per contender and round, per call: medians (min–max) "
+             f"{c.get('in_a_row', 1)} consecutive calls per contender and round (solve_bvp first, the variants in "
+             "an order rotated each round), per call: medians (min–max) "
              f"[ms]{f'; base = {base}' if base else ''}:", "", "| | time | solve_bvp / it |", "|---|---|---|"]
     for k, v in c["times"].items():
         ratio = f"{c['ratios'][k]:.2f}" if k in c["ratios"] else ""

@@ -11,7 +11,8 @@ certificate._companion_from's three routes (the transferred point, it plus one N
 by a Function.conditional on the transferred point's residual, as there) and their quantities' differences Δ1
 (and Δ2 with a second coarsening); the round-off moves (|Yᵀ r| + |Y|ᵀ ρ) × scale, Y = K⁻¹ E (E the reported
 rows' unit columns, ρ the rows' round-off levels of certificate.residual_roundoff). The linear solves are
-CasADi's sparse QR ("qr": evaluated by the virtual machine, code-generated with compiled=True; measured on
+CasADi's sparse QR ("qr": evaluated by the virtual machine, code-generated for C code — compiled=True, or the
+background compile from the COMPILE_AFTER-th re-solve of an NLP, solvers/ccode.py; measured on
 these 11-55-row KKT systems: 5.2 / 29 µs against 4.2 / 40 µs for "lapacklu", which does not code-generate; the
 "ldl" plugin does not pivot and fails on the KKT matrix's zero block). Measured (benchmarks/warm_breakdown.py,
 interleaved): the fused Function call 67 µs where the lean path's Newton, companions and round-off take 182 µs
@@ -284,9 +285,11 @@ def _steps(k) -> list[int]:
 
 
 def function(k, estimate: bool) -> Buffered:
-    """k's fused Function at its current step counts (built once per counts), on SX Functions with their common
-    subexpressions merged from the CSE_AFTER-th warm re-solve of the NLP on (a long sequence: the build pays),
-    up to CSE_MAX KKT rows, on the virtual machine (compiled: not rebuilt)."""
+    """k's fused Function at its current step counts (built once per counts); from the COMPILE_AFTER-th warm
+    re-solve of the NLP on, compiled to C in the background (solvers/ccode.py: the same bits) and switched to
+    when ready; where background compiles are off or failed, on SX Functions with their common subexpressions
+    merged from the CSE_AFTER-th re-solve on (a long sequence: the build pays), up to CSE_MAX KKT rows, on the
+    virtual machine (compiled: not rebuilt)."""
     table = k.__dict__.setdefault("_fused", {})
     steps, csteps = _steps(k)
     cse = not k.compiled and k.solves >= CSE_AFTER and k.n <= CSE_MAX and not ccode.usable()  # (C code: the

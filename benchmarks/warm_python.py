@@ -22,6 +22,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from warm_overhead import _quantile
+
 CASES = {"peel": ({"f1": -3.0, "f2": -1.0, "w": 6.0, "m0": -3.0}, "f1", 1),
          "armscale": ({"p1": 20.0, "p2": 40.0, "alpha_deg": 60.0, "sleeve": 0.3644}, "p2", 2)}
 WARM = 2300  # warm-up calls per tree (past fused.CSE_AFTER)
@@ -73,11 +75,6 @@ def _caller(tree: Path, alias: str, where: Path, name: str, repeat: bool):
         return time.perf_counter() - t0, acc[0]
 
     return call
-
-
-def _quantile(xs: list[float], q: float) -> float:
-    xs = sorted(xs)
-    return xs[int(q * (len(xs) - 1))]
 
 
 def main() -> None:

@@ -78,20 +78,25 @@ def _resolves(start, points, kw):
     return out
 
 
+def _twice(kw: dict, count: int):
+    """(start, points, re-solves before, re-solves after): `count` warm re-solves of the peel from one start,
+    the background compiles waited for, the same re-solves again."""
+    start = oe.solve("peel", PEEL, **kw)
+    points = [dict(PEEL, f1=-3.0 + 1e-3 * (j + 1)) for j in range(count)]
+    before = _resolves(start, points, kw)
+    assert ccode.wait(120)
+    return start, points, before, _resolves(start, points, kw)
+
+
 @pytest.mark.skipif(not HAS_CC, reason="no C compiler")
 def test_background_compile_is_adopted_and_changes_no_answer(cache, monkeypatch):
     """From the COMPILE_AFTER-th warm re-solve the fused Function is compiled in the background; once adopted,
     re-solves at the same points give the same bits as before (x, λ, Π, both estimates, every move)."""
     monkeypatch.setattr(fused, "COMPILE_AFTER", 12)
-    kw = dict(intervals=1, degree=5, error_tol=None)  # (a mesh no other test compiles)
-    start = oe.solve("peel", PEEL, **kw)
-    points = [dict(PEEL, f1=-3.0 + 1e-3 * (j + 1)) for j in range(20)]
-    before = _resolves(start, points, kw)
-    assert ccode.wait(120)
-    k = warm.kernel(start.nlp)
-    fns = list(k.__dict__["_fused"].values())
+    start, points, before, after = _twice(dict(intervals=1, degree=5, error_tol=None), 20)  # (a mesh no other
+    # test compiles)
+    fns = list(warm.kernel(start.nlp).__dict__["_fused"].values())
     assert any(f.asked for f in fns)
-    after = _resolves(start, points, kw)
     assert any(f.fn.class_name() == "External" for f in fns)
     assert list(cache.glob("fused_warm_*.so"))
     for a, b in zip(before[warm.EXPAND_AFTER + 1:], after[warm.EXPAND_AFTER + 1:]):  # (both on the fused route)
@@ -118,12 +123,8 @@ def test_a_failed_background_compile_keeps_the_virtual_machine(cache, monkeypatc
     answers), and no further compile is tried in this process."""
     monkeypatch.setenv("CC", "/bin/false")
     monkeypatch.setattr(fused, "COMPILE_AFTER", 10)
-    kw = dict(intervals=2, degree=3, error_tol=None)  # (a mesh no other test compiles)
-    start = oe.solve("peel", PEEL, **kw)
-    points = [dict(PEEL, f1=-3.0 + 1e-3 * (j + 1)) for j in range(16)]
-    before = _resolves(start, points, kw)
-    assert ccode.wait(120)
-    after = _resolves(start, points, kw)
+    start, points, before, after = _twice(dict(intervals=2, degree=3, error_tol=None), 16)  # (a mesh no other
+    # test compiles)
     fns = list(warm.kernel(start.nlp).__dict__["_fused"].values())
     assert fns and all(f.fn.class_name() != "External" for f in fns)
     assert ccode._BROKEN and not ccode.usable()

@@ -532,8 +532,9 @@ class Buffered:
             self._left -= 1
             if self._left < 0:
                 self._switch()
-        if self._job is not None and self._job.done:
-            job, self._job = self._job, None
+        job = self._job  # (read once: another thread may take it meanwhile)
+        if job is not None and job.done:
+            self._job = None
             self._replace(job.result)
         try:
             _, evaluate, dst_args, res = self._local.buffers

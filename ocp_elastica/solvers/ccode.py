@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import struct
 import subprocess
 import sys
 import tempfile
@@ -45,6 +46,11 @@ import os, shutil, subprocess, sys
 cc, src, tmp, out, so = sys.argv[1:6]
 try:
     subprocess.run([cc, *sys.argv[6:], src, "-o", out], check=True, capture_output=True, timeout=600)
+    fd = os.open(out, os.O_RDONLY)
+    try:
+        os.fsync(fd)  # (on disk before the rename: no truncated object under the final name after a crash)
+    finally:
+        os.close(fd)
     os.replace(out, so)
 finally:
     shutil.rmtree(tmp, ignore_errors=True)
@@ -81,13 +87,59 @@ def _source(fn) -> tuple[str, Path]:
     return code, _cache() / f"{fn.name()}_{key}.so"
 
 
+def _whole(so: Path) -> bool:
+    """Whether the shared object at `so` is complete: an ELF file holding every segment and section its headers
+    name (a truncated object would be mapped by dlopen and end the process with SIGBUS on first touch). Other
+    formats (not Linux) are left to the loader."""
+    try:
+        with open(so, "rb") as f:
+            head = f.read(64)
+            size = os.fstat(f.fileno()).st_size
+            if head[:4] != b"\x7fELF":
+                return not sys.platform.startswith("linux") and size > 0
+            wide, order = head[4] == 2, "<" if head[5] == 1 else ">"
+            if wide:
+                phoff, shoff = struct.unpack_from(order + "QQ", head, 0x20)
+                phsize, phnum, shsize, shnum = struct.unpack_from(order + "HHHH", head, 0x36)
+            else:
+                phoff, shoff = struct.unpack_from(order + "II", head, 0x1C)
+                phsize, phnum, shsize, shnum = struct.unpack_from(order + "HHHH", head, 0x2A)
+            ends = [phoff + phsize * phnum, shoff + shsize * shnum]
+            f.seek(phoff)
+            table = f.read(phsize * phnum)
+            fmt, at, length = (order + "IIQQQQ", 2, 5) if wide else (order + "IIIII", 1, 4)  # (p_offset, p_filesz)
+            for i in range(phnum):  # (every segment's bytes in the file)
+                record = struct.unpack_from(fmt, table, i * phsize)
+                ends.append(record[at] + record[length])
+    except (OSError, struct.error):
+        return False
+    return max(ends) <= size
+
+
+def _discard(so: Path) -> None:
+    """Remove a cache entry that cannot be loaded (a truncated or foreign file under the code's name)."""
+    try:
+        so.unlink()
+    except OSError:
+        pass
+
+
 def _load(fn, so: Path):
+    """The external at `so`; None where it is not a whole shared object or the loader refuses it (the entry is
+    then removed, for a recompile)."""
     import casadi as ca
 
     from ..nlp import SYMBOLIC
 
-    with SYMBOLIC:
-        return ca.external(fn.name(), str(so))
+    if not _whole(so):
+        _discard(so)
+        return None
+    try:
+        with SYMBOLIC:
+            return ca.external(fn.name(), str(so))
+    except RuntimeError:
+        _discard(so)
+        return None
 
 
 def _scratch(fn, code: str, so: Path) -> tuple[str, Path, Path]:
@@ -139,8 +191,15 @@ def _spawn(fn, code: str, so: Path) -> subprocess.Popen | None:
 def compiled(fn):
     """`fn` as C code (compiled now where the cache does not hold it), loaded as a CasADi external; None where
     no compiler works."""
-    code, so = _source(fn)
-    if not so.exists() and not _compile_now(fn, code, so):
+    try:
+        code, so = _source(fn)
+    except RuntimeError:  # (no cache directory: HOME unknown)
+        return None
+    if so.exists():
+        ext = _load(fn, so)
+        if ext is not None:
+            return ext
+    if not _compile_now(fn, code, so):
         _BROKEN.append(True)
         return None
     return _load(fn, so)
@@ -159,12 +218,15 @@ class Job:
         try:
             code, so = _source(self.fn)
             self.cached = so.exists()
-            if not self.cached:
+            if self.cached:
+                self.result = _load(self.fn, so)
+            if self.result is None:  # (not cached, or a cache entry that could not be loaded: removed)
+                self.cached = False
                 proc = _spawn(self.fn, code, so)
                 if proc is None or proc.wait() != 0 or not so.exists():
                     _BROKEN.append(True)
                     return
-            self.result = _load(self.fn, so)
+                self.result = _load(self.fn, so)
         except Exception:  # noqa: BLE001 (a failed compile leaves the virtual machine in place)
             self.result = None
         finally:

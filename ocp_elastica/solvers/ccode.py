@@ -33,6 +33,8 @@ from collections import deque
 from pathlib import Path
 from typing import Any
 
+from ..nlp import SYMBOLIC
+
 FLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared")
 MODES = ("background", "never")
 _BROKEN: list[bool] = []  # set once a compile failed: no compiler here, no further attempts
@@ -76,8 +78,6 @@ def _cache() -> Path:
 def _source(fn) -> tuple[str, Path]:
     """fn's C code and the cache path of its shared object."""
     import casadi as ca
-
-    from ..nlp import SYMBOLIC
 
     with SYMBOLIC:  # (CasADi's symbolic objects are not thread-safe: the project's symbolic lock)
         cg = ca.CodeGenerator(f"{fn.name()}.c", {"with_header": False})
@@ -128,8 +128,6 @@ def _load(fn, so: Path):
     """The external at `so`; None where it is not a whole shared object or the loader refuses it (the entry is
     then removed, for a recompile)."""
     import casadi as ca
-
-    from ..nlp import SYMBOLIC
 
     if not _whole(so):
         _discard(so)
@@ -303,6 +301,10 @@ def _after_fork() -> None:
 
 if hasattr(os, "register_at_fork"):
     os.register_at_fork(after_in_child=_after_fork)
+    # The project's symbolic lock is held across a fork (taken before, released on both sides): a fork while
+    # the compile thread (or any other) generates code under it would leave the child a lock nobody releases.
+    os.register_at_fork(before=SYMBOLIC.acquire, after_in_parent=SYMBOLIC.release,
+                        after_in_child=SYMBOLIC.release)
 
 
 def adopt(buffered: Any, job: Job | None) -> None:

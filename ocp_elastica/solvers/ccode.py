@@ -44,10 +44,17 @@ _WORKER: list[threading.Thread] = []
 _FINISHED: deque[dict] = deque(maxlen=64)  # the last background compiles: name, seconds, cached, ok
 
 _CHILD = """
-import os, shutil, subprocess, sys
-cc, src, tmp, out, so = sys.argv[1:6]
+import hashlib, os, shutil, subprocess, sys, tempfile
+cc, name, so, digest = sys.argv[1:5]
+code = sys.stdin.buffer.read()
+if hashlib.sha256(code).hexdigest() != digest:  # (the caller ended mid-write: nothing to compile)
+    sys.exit(3)
+tmp = tempfile.mkdtemp(dir=os.path.dirname(so), prefix=".build_")
 try:
-    subprocess.run([cc, *sys.argv[6:], src, "-o", out], check=True, capture_output=True, timeout=600)
+    src, out = os.path.join(tmp, name + ".c"), os.path.join(tmp, os.path.basename(so))
+    with open(src, "wb") as f:
+        f.write(code)
+    subprocess.run([cc, *sys.argv[5:], src, "-o", out], check=True, capture_output=True, timeout=600)
     fd = os.open(out, os.O_RDONLY)
     try:
         os.fsync(fd)  # (on disk before the rename: no truncated object under the final name after a crash)
@@ -169,21 +176,24 @@ def _compile_now(fn, code: str, so: Path) -> bool:
 
 
 def _spawn(fn, code: str, so: Path) -> subprocess.Popen | None:
-    """Start the compiler in a separate process (it renames its result into the cache and removes its
-    temporary directory itself); None where it could not start."""
+    """Start the compiler in a separate process, the code on its stdin (it makes its temporary directory,
+    renames its result into the cache and removes the directory itself: a caller that ends at any moment
+    leaves no partial file); None where it could not start."""
+    data = code.encode()
+    cmd = [sys.executable, "-c", _CHILD, os.environ.get("CC", "cc"), fn.name(), str(so),
+           hashlib.sha256(data).hexdigest(), *FLAGS]
     try:
-        tmp, src, out = _scratch(fn, code, so)
-    except OSError:
-        return None
-    cmd = [sys.executable, "-c", _CHILD, os.environ.get("CC", "cc"), str(src), tmp, str(out), str(so), *FLAGS]
-    try:
-        return subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        so.parent.mkdir(parents=True, exist_ok=True)
+        proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                                 start_new_session=True)  # (no pipe of the caller held open after it exits)
     except OSError:
-        import shutil
-
-        shutil.rmtree(tmp, ignore_errors=True)
         return None
+    try:
+        proc.stdin.write(data)
+        proc.stdin.close()
+    except OSError:  # (the child ended early)
+        pass
+    return proc
 
 
 def compiled(fn):

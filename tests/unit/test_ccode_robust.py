@@ -304,3 +304,58 @@ def test_no_home_directory_leaves_the_virtual_machine(cache, monkeypatch):
     ref = peel_quadrature(-2.99, -1.0, 6.0, -3.0)
     assert abs(again.free["gamma"] - ref["gamma"]) <= 1e-8 * ref["gamma"]
 
+
+
+# ---- a process that ends while its compiler runs ------------------------------------------------------------
+
+
+_EXITS = """
+import os, pathlib, sys, time, ocp_elastica as oe
+from ocp_elastica.solvers import ccode, fused, warm
+fused.COMPILE_AFTER = 12
+kw = dict(intervals=2, degree=4, error_tol=None)
+P = {"f1": -3.0, "f2": -1.0, "w": 6.0, "m0": -3.0}
+start = oe.solve("peel", P, **kw)
+for j in range(1, 14):
+    sol = oe.solve("peel", dict(P, f1=-3 + 1e-3 * j), method="stationary", start=start, **kw)
+cache = pathlib.Path(os.environ["OCP_ELASTICA_CACHE"])
+if sys.argv[1:] == ["again"]:  # (the next process: the entry found, adopted)
+    assert ccode.wait(120)
+    last = ccode.finished()[-1]
+    again = oe.solve("peel", dict(P, f1=-3 + 1e-3 * 13), method="stationary", start=start, **kw)
+    adopted = any(f.fn.class_name() == "External" for f in warm.kernel(start.nlp).__dict__["_fused"].values())
+    same = (again.x == sol.x).all() and (again.lam == sol.lam).all() and again.error_estimate == sol.error_estimate
+    print(last["ok"], last["cached"], adopted, same, last["name"], repr(again.free["gamma"]))
+    sys.exit()
+for _ in range(2000):  # (until the compiler's process has made its directory: then exit, mid-compile)
+    if list(cache.glob(".build_*")) or list(cache.glob("*.so")):
+        break
+    time.sleep(0.005)
+print(ccode.pending())
+"""
+
+
+@pytest.mark.skipif(not HAS_CC, reason="no C compiler")
+def test_a_process_that_exits_mid_compile_leaves_a_whole_entry_for_the_next(cache):
+    """A script asks for the compile (warm re-solves past COMPILE_AFTER) and exits while the compiler runs: the
+    compiler's process finishes alone (no .build_ directory left, a whole shared object), and the next process,
+    the same sequence run, finds it in the cache (ccode.finished(): cached), adopts it, and re-solves the last
+    point with the bits it had on the virtual machine; γ against the quadrature."""
+    env = dict(os.environ, OCP_ELASTICA_CACHE=str(cache), OCP_ELASTICA_COMPILE="background",
+               PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
+    run = subprocess.run([sys.executable, "-c", _EXITS], env=env, capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0 and run.stdout.split() == ["1"], run.stderr[-2000:]
+    for _ in range(1200):  # (the orphaned compiler finishes; a bounded wait, not a timed assertion)
+        if list(cache.glob("*.so")) and not list(cache.glob(".build_*")):
+            break
+        threading.Event().wait(0.05)
+    sos = list(cache.glob("*.so"))
+    assert len(sos) == 1 and ccode._whole(sos[0]) and not list(cache.glob(".build_*"))
+    run = subprocess.run([sys.executable, "-c", _EXITS, "again"], env=env, capture_output=True, text=True,
+                         timeout=120)
+    assert run.returncode == 0, run.stderr[-2000:]
+    ok, cached, adopted, same, name, gamma = run.stdout.split()
+    assert (ok, cached, adopted, same) == ("True",) * 4 and sos[0].name.startswith(name)
+    assert list(cache.glob("*.so")) == sos
+    ref = peel_quadrature(-3 + 1e-3 * 13, -1.0, 6.0, -3.0)
+    assert abs(float(gamma) - ref["gamma"]) <= 1e-6 * ref["gamma"]

@@ -359,3 +359,122 @@ def test_a_process_that_exits_mid_compile_leaves_a_whole_entry_for_the_next(cach
     assert list(cache.glob("*.so")) == sos
     ref = peel_quadrature(-3 + 1e-3 * 13, -1.0, 6.0, -3.0)
     assert abs(float(gamma) - ref["gamma"]) <= 1e-6 * ref["gamma"]
+
+
+# ---- process pools ------------------------------------------------------------------------------------------
+
+
+_FORKED: dict = {}
+
+
+def _in_child(points: list[dict]) -> tuple[list, list, bool, list]:
+    """In a forked worker: the warm re-solves (the compile asked for at the first), the compile waited for, the
+    same re-solves again; their (x, λ, estimate), whether the C code was adopted, the compiles of this process."""
+    start, kw = _FORKED["start"], _FORKED["kw"]
+
+    def run():
+        out = [oe.solve("peel", q, method="stationary", start=start, **kw) for q in points]
+        return [(s.x, s.lam, s.error_estimate) for s in out]
+
+    before = run()
+    done = ccode.wait(120)
+    after = run()
+    adopted = any(f.fn.class_name() == "External" for f in warm.kernel(start.nlp).__dict__["_fused"].values())
+    return before, after, done and adopted, ccode.finished()
+
+
+@pytest.mark.skipif(not HAS_CC or not hasattr(os, "fork"), reason="no C compiler or no fork")
+def test_forked_workers_compiling_the_same_code_at_once_give_the_serial_bits(cache, monkeypatch):
+    """A fork pool of two workers, each compiling the same fused Function at the same time (two compilers, one
+    atomic rename): one whole shared object in the cache, no .build_ directory, both workers adopt it, and every
+    answer before and after equals the parent's serial re-solves on the virtual machine bit for bit."""
+    import multiprocessing
+
+    kw = dict(intervals=1, degree=9, error_tol=None)  # (a mesh no other test compiles)
+    monkeypatch.setattr(fused, "COMPILE_AFTER", 10**9)
+    start = oe.solve("peel", PEEL, **kw)
+    points = [dict(PEEL, f1=-3.0 + 1e-3 * (j + 1)) for j in range(24)]
+    for q in points:  # (the step counts settle)
+        oe.solve("peel", q, method="stationary", start=start, **kw)
+    serial = [oe.solve("peel", q, method="stationary", start=start, **kw) for q in points]
+    monkeypatch.setattr(fused, "COMPILE_AFTER", 0)
+    _FORKED.update(start=start, kw=kw)
+    try:
+        with multiprocessing.get_context("fork").Pool(2) as pool:
+            results = pool.map_async(_in_child, [points, points[::-1]]).get(timeout=300)
+    finally:
+        _FORKED.clear()
+    for (before, after, adopted, done), order in zip(results, (serial, serial[::-1])):
+        assert adopted and done and all(d["ok"] for d in done)
+        for got in (before, after):
+            assert all(np.array_equal(x, s.x) and np.array_equal(lam, s.lam) and e == s.error_estimate
+                       for (x, lam, e), s in zip(got, order))
+    sos = list(cache.glob("*.so"))
+    assert len(sos) == 1 and ccode._whole(sos[0]) and not list(cache.glob(".build_*"))
+    ref = peel_quadrature(points[-1]["f1"], -1.0, 6.0, -3.0)
+    assert abs(serial[-1].free["gamma"] - ref["gamma"]) <= 1e-8 * ref["gamma"]
+
+
+def _settled(cache: Path) -> list[Path]:
+    """The cache's shared objects once no compiler's directory is left (orphaned compilers finish alone; a
+    bounded wait, not a timed assertion)."""
+    for _ in range(1200):
+        if not list(cache.glob(".build_*")):
+            break
+        threading.Event().wait(0.05)
+    assert not list(cache.glob(".build_*"))
+    return list(cache.glob("*.so"))
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not HAS_CC, reason="no C compiler")
+def test_a_spawned_sweep_compiling_in_both_workers_gives_the_records_without_it(cache, monkeypatch):
+    """ocp_elastica.sweep with two local (spawned) workers, each warm-solving a 230-point line (past fused's
+    COMPILE_AFTER in each process: two compilers of the same code at once): the records equal, bit for bit,
+    those of the same sweep with OCP_ELASTICA_COMPILE=never, and again once the cache holds the object; one
+    whole object in the cache; γ against the quadrature."""
+    from ocp_elastica.sweep import Axis, sweep
+
+    axes = [Axis("m0", (-3.0, -3.1)), Axis("f1", tuple(np.linspace(-2.0, -5.0, 230)))]
+    kw = dict(intervals=1, degree=8, stability=False, workers=2, batch=False)
+    base = {"f2": -1.0, "w": 6.0}
+    monkeypatch.setenv("OCP_ELASTICA_COMPILE", "never")
+    never = sweep("peel", axes, base, **kw)
+    monkeypatch.setenv("OCP_ELASTICA_COMPILE", "background")
+    first = sweep("peel", axes, base, **kw)
+    sos = _settled(cache)
+    assert len(sos) == 1 and ccode._whole(sos[0])
+    again = sweep("peel", axes, base, **kw)
+    assert list(cache.glob("*.so")) == sos
+    for recs in (first, again):
+        assert [repr(r) for r in recs] == [repr(r) for r in never]
+    ref = peel_quadrature(-5.0, -1.0, 6.0, -3.1)
+    assert again[-1]["status"] == "ok" and abs(again[-1]["gamma"] - ref["gamma"]) <= 1e-8 * ref["gamma"]
+
+
+_SWEEP = ["sweep", "peel", "--set", "f2=-1", "--set", "w=6", "--set", "m0=-3", "--grid", "f1=-2:-5:400", "--no-batch",
+          "--no-stability", "--no-progress", "--intervals", "1", "--degree", "8"]
+
+
+@pytest.mark.skipif(not HAS_CC, reason="no C compiler")
+def test_the_cli_sweep_with_background_compiles_writes_the_csv_without_them(cache, tmp_path):
+    """`ocp-elastica sweep` over 400 warm-started points (the compile asked for at the 200th): exit code 0, the
+    CSV byte for byte the one written with OCP_ELASTICA_COMPILE=never, before and once the cache holds the
+    object (then adopted: the same bytes); γ of the last row against the quadrature."""
+    import csv
+
+    env = dict(os.environ, OCP_ELASTICA_CACHE=str(cache / "c"), PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
+    outs = []
+    for i, compile_ in enumerate(("never", "background", "background")):
+        out = tmp_path / f"{i}.csv"
+        cmd = [sys.executable, "-m", "ocp_elastica.cli", *_SWEEP, "--out", str(out)]
+        run = subprocess.run(cmd, env=dict(env, OCP_ELASTICA_COMPILE=compile_), capture_output=True, text=True,
+                             timeout=300)
+        assert run.returncode == 0, run.stderr[-2000:]
+        outs.append(out.read_bytes())
+        if i == 1:
+            assert len(_settled(cache / "c")) == 1
+    assert outs[1] == outs[0] and outs[2] == outs[0]
+    last = list(csv.DictReader(outs[0].decode().splitlines()))[-1]
+    ref = peel_quadrature(float(last["f1"]), -1.0, 6.0, -3.0)
+    assert abs(float(last["gamma"]) - ref["gamma"]) <= 1e-8 * ref["gamma"]

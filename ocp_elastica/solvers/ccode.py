@@ -302,11 +302,13 @@ def finished() -> list[dict]:
 
 def _after_fork() -> None:
     """In a forked child: no worker, no lock held by the parent's worker, the parent's queue dropped (its
-    jobs stay not done there: those Buffereds keep the virtual machine)."""
+    jobs stay not done there: those Buffereds keep the virtual machine), and its finished list (finished():
+    this process's compiles)."""
     global _WAKE
     _WAKE = threading.Condition()
     _QUEUE.clear()
     _WORKER.clear()
+    _FINISHED.clear()
 
 
 if hasattr(os, "register_at_fork"):

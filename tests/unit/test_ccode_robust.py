@@ -405,7 +405,7 @@ def test_forked_workers_compiling_the_same_code_at_once_give_the_serial_bits(cac
     finally:
         _FORKED.clear()
     for (before, after, adopted, done), order in zip(results, (serial, serial[::-1])):
-        assert adopted and done and all(d["ok"] for d in done)
+        assert adopted and done and all(d["ok"] for d in done)  # (the child's own compiles only)
         for got in (before, after):
             assert all(np.array_equal(x, s.x) and np.array_equal(lam, s.lam) and e == s.error_estimate
                        for (x, lam, e), s in zip(got, order))

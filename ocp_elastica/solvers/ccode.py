@@ -13,7 +13,9 @@ The cache: $OCP_ELASTICA_CACHE (default ~/.cache/ocp-elastica), one shared objec
 SHA-256 of the code and the compiler flags, so a structure is compiled once per machine; written by an atomic
 rename (concurrent compilers of the same code agree). A background compile runs in a separate process that renames its
 result into the cache and removes its temporary directory itself: a Python process that exits before it
-is done leaves a finished cache entry for the next one, never a partial file.
+is done leaves a finished cache entry for the next one, never a partial file. An entry that is not a whole
+shared object (its ELF headers name bytes past its end: dlopen would map it and die of SIGBUS) or that the
+loader refuses is removed and compiled again. The symbolic lock is held across a fork (a child never inherits it taken).
 
 OCP_ELASTICA_COMPILE: "background" (default) or "never" (no background compile; `compiled=True` still
 compiles). No C compiler ($CC, else cc): everything stays on the virtual machine.

@@ -13,7 +13,9 @@ The cache: $OCP_ELASTICA_CACHE (default ~/.cache/ocp-elastica), one shared objec
 SHA-256 of the code and the compiler flags, so a structure is compiled once per machine; written by an atomic
 rename (concurrent compilers of the same code agree). A background compile runs in a separate process that renames its
 result into the cache and removes its temporary directory itself: a Python process that exits before it
-is done leaves a finished cache entry for the next one, never a partial file.
+is done leaves a finished cache entry for the next one, never a partial file. An entry that is not a whole
+shared object (its ELF headers name bytes past its end: dlopen would map it and die of SIGBUS) or that the
+loader refuses is removed and compiled again. The symbolic lock is held across a fork (a child never inherits it taken).
 
 OCP_ELASTICA_COMPILE: "background" (default) or "never" (no background compile; `compiled=True` still
 compiles). No C compiler ($CC, else cc): everything stays on the virtual machine.
@@ -23,6 +25,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import struct
 import subprocess
 import sys
 import tempfile
@@ -31,6 +34,8 @@ import time
 from collections import deque
 from pathlib import Path
 from typing import Any
+
+from ..nlp import SYMBOLIC
 
 FLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared")
 MODES = ("background", "never")
@@ -41,10 +46,22 @@ _WORKER: list[threading.Thread] = []
 _FINISHED: deque[dict] = deque(maxlen=64)  # the last background compiles: name, seconds, cached, ok
 
 _CHILD = """
-import os, shutil, subprocess, sys
-cc, src, tmp, out, so = sys.argv[1:6]
+import hashlib, os, shutil, subprocess, sys, tempfile
+cc, name, so, digest = sys.argv[1:5]
+code = sys.stdin.buffer.read()
+if hashlib.sha256(code).hexdigest() != digest:  # (the caller ended mid-write: nothing to compile)
+    sys.exit(3)
+tmp = tempfile.mkdtemp(dir=os.path.dirname(so), prefix=".build_")
 try:
-    subprocess.run([cc, *sys.argv[6:], src, "-o", out], check=True, capture_output=True, timeout=600)
+    src, out = os.path.join(tmp, name + ".c"), os.path.join(tmp, os.path.basename(so))
+    with open(src, "wb") as f:
+        f.write(code)
+    subprocess.run([cc, *sys.argv[5:], src, "-o", out], check=True, capture_output=True, timeout=600)
+    fd = os.open(out, os.O_RDONLY)
+    try:
+        os.fsync(fd)  # (on disk before the rename: no truncated object under the final name after a crash)
+    finally:
+        os.close(fd)
     os.replace(out, so)
 finally:
     shutil.rmtree(tmp, ignore_errors=True)
@@ -71,8 +88,6 @@ def _source(fn) -> tuple[str, Path]:
     """fn's C code and the cache path of its shared object."""
     import casadi as ca
 
-    from ..nlp import SYMBOLIC
-
     with SYMBOLIC:  # (CasADi's symbolic objects are not thread-safe: the project's symbolic lock)
         cg = ca.CodeGenerator(f"{fn.name()}.c", {"with_header": False})
         cg.add(fn)
@@ -81,13 +96,57 @@ def _source(fn) -> tuple[str, Path]:
     return code, _cache() / f"{fn.name()}_{key}.so"
 
 
+def _whole(so: Path) -> bool:
+    """Whether the shared object at `so` is complete: an ELF file holding every segment and section its headers
+    name (a truncated object would be mapped by dlopen and end the process with SIGBUS on first touch). Other
+    formats (not Linux) are left to the loader."""
+    try:
+        with open(so, "rb") as f:
+            head = f.read(64)
+            size = os.fstat(f.fileno()).st_size
+            if head[:4] != b"\x7fELF":
+                return not sys.platform.startswith("linux") and size > 0
+            wide, order = head[4] == 2, "<" if head[5] == 1 else ">"
+            if wide:
+                phoff, shoff = struct.unpack_from(order + "QQ", head, 0x20)
+                phsize, phnum, shsize, shnum = struct.unpack_from(order + "HHHH", head, 0x36)
+            else:
+                phoff, shoff = struct.unpack_from(order + "II", head, 0x1C)
+                phsize, phnum, shsize, shnum = struct.unpack_from(order + "HHHH", head, 0x2A)
+            ends = [phoff + phsize * phnum, shoff + shsize * shnum]
+            f.seek(phoff)
+            table = f.read(phsize * phnum)
+            fmt, at, length = (order + "IIQQQQ", 2, 5) if wide else (order + "IIIII", 1, 4)  # (p_offset, p_filesz)
+            for i in range(phnum):  # (every segment's bytes in the file)
+                record = struct.unpack_from(fmt, table, i * phsize)
+                ends.append(record[at] + record[length])
+    except (OSError, struct.error):
+        return False
+    return max(ends) <= size
+
+
+def _discard(so: Path) -> None:
+    """Remove a cache entry that cannot be loaded (a truncated or foreign file under the code's name)."""
+    try:
+        so.unlink()
+    except OSError:
+        pass
+
+
 def _load(fn, so: Path):
+    """The external at `so`; None where it is not a whole shared object or the loader refuses it (the entry is
+    then removed, for a recompile)."""
     import casadi as ca
 
-    from ..nlp import SYMBOLIC
-
-    with SYMBOLIC:
-        return ca.external(fn.name(), str(so))
+    if not _whole(so):
+        _discard(so)
+        return None
+    try:
+        with SYMBOLIC:
+            return ca.external(fn.name(), str(so))
+    except RuntimeError:
+        _discard(so)
+        return None
 
 
 def _scratch(fn, code: str, so: Path) -> tuple[str, Path, Path]:
@@ -119,28 +178,38 @@ def _compile_now(fn, code: str, so: Path) -> bool:
 
 
 def _spawn(fn, code: str, so: Path) -> subprocess.Popen | None:
-    """Start the compiler in a separate process (it renames its result into the cache and removes its
-    temporary directory itself); None where it could not start."""
+    """Start the compiler in a separate process, the code on its stdin (it makes its temporary directory,
+    renames its result into the cache and removes the directory itself: a caller that ends at any moment
+    leaves no partial file); None where it could not start."""
+    data = code.encode()
+    cmd = [sys.executable, "-c", _CHILD, os.environ.get("CC", "cc"), fn.name(), str(so),
+           hashlib.sha256(data).hexdigest(), *FLAGS]
     try:
-        tmp, src, out = _scratch(fn, code, so)
-    except OSError:
-        return None
-    cmd = [sys.executable, "-c", _CHILD, os.environ.get("CC", "cc"), str(src), tmp, str(out), str(so), *FLAGS]
-    try:
-        return subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        so.parent.mkdir(parents=True, exist_ok=True)
+        proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                                 start_new_session=True)  # (no pipe of the caller held open after it exits)
     except OSError:
-        import shutil
-
-        shutil.rmtree(tmp, ignore_errors=True)
         return None
+    try:
+        proc.stdin.write(data)
+        proc.stdin.close()
+    except OSError:  # (the child ended early)
+        pass
+    return proc
 
 
 def compiled(fn):
     """`fn` as C code (compiled now where the cache does not hold it), loaded as a CasADi external; None where
     no compiler works."""
-    code, so = _source(fn)
-    if not so.exists() and not _compile_now(fn, code, so):
+    try:
+        code, so = _source(fn)
+    except RuntimeError:  # (no cache directory: HOME unknown)
+        return None
+    if so.exists():
+        ext = _load(fn, so)
+        if ext is not None:
+            return ext
+    if not _compile_now(fn, code, so):
         _BROKEN.append(True)
         return None
     return _load(fn, so)
@@ -159,12 +228,15 @@ class Job:
         try:
             code, so = _source(self.fn)
             self.cached = so.exists()
-            if not self.cached:
+            if self.cached:
+                self.result = _load(self.fn, so)
+            if self.result is None:  # (not cached, or a cache entry that could not be loaded: removed)
+                self.cached = False
                 proc = _spawn(self.fn, code, so)
                 if proc is None or proc.wait() != 0 or not so.exists():
                     _BROKEN.append(True)
                     return
-            self.result = _load(self.fn, so)
+                self.result = _load(self.fn, so)
         except Exception:  # noqa: BLE001 (a failed compile leaves the virtual machine in place)
             self.result = None
         finally:
@@ -232,15 +304,21 @@ def finished() -> list[dict]:
 
 def _after_fork() -> None:
     """In a forked child: no worker, no lock held by the parent's worker, the parent's queue dropped (its
-    jobs stay not done there: those Buffereds keep the virtual machine)."""
+    jobs stay not done there: those Buffereds keep the virtual machine), and its finished list (finished():
+    this process's compiles)."""
     global _WAKE
     _WAKE = threading.Condition()
     _QUEUE.clear()
     _WORKER.clear()
+    _FINISHED.clear()
 
 
 if hasattr(os, "register_at_fork"):
     os.register_at_fork(after_in_child=_after_fork)
+    # The project's symbolic lock is held across a fork (taken before, released on both sides): a fork while
+    # the compile thread (or any other) generates code under it would leave the child a lock nobody releases.
+    os.register_at_fork(before=SYMBOLIC.acquire, after_in_parent=SYMBOLIC.release,
+                        after_in_child=SYMBOLIC.release)
 
 
 def adopt(buffered: Any, job: Job | None) -> None:

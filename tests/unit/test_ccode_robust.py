@@ -98,8 +98,6 @@ class _SlowDone:
         return True
 
 
-@pytest.mark.xfail(strict=True, reason="nlp.Buffered.__call__ reads self._job twice: a second thread finds None "
-                   "(fix there: take the job once, `job, self._job = self._job, None`, and replace only if not None)")
 def test_two_threads_meeting_the_adoption_both_evaluate(cache):
     """Two threads that both see the job done: both calls evaluate (no AttributeError on a job taken by the other),
     with the virtual machine's bits."""

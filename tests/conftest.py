@@ -27,3 +27,15 @@ HALF_PI = np.pi / 2
 # the C code against the virtual machine bit for bit, with background compiles switched on there): off for the
 # rest of the suite, so that it starts no compiler processes beside the tests on CI's two cores.
 os.environ.setdefault("OCP_ELASTICA_COMPILE", "never")
+
+
+@pytest.fixture
+def cache(monkeypatch, tmp_path):
+    """For the background-compile tests (tests/unit/test_ccode*.py): a fresh per-machine cache, background
+    compiles on, no earlier compile failure remembered."""
+    from ocp_elastica.solvers import ccode
+
+    monkeypatch.setenv("OCP_ELASTICA_CACHE", str(tmp_path))
+    monkeypatch.setenv("OCP_ELASTICA_COMPILE", "background")
+    monkeypatch.setattr(ccode, "_BROKEN", [])
+    return tmp_path

@@ -25,15 +25,6 @@ PEEL = {"f1": -3.0, "f2": -1.0, "w": 6.0, "m0": -3.0}
 ARM = {"p1": 20.0, "p2": 40.0, "alpha_deg": 60.0, "sleeve": 0.3644}
 
 
-@pytest.fixture
-def cache(monkeypatch, tmp_path):
-    """A fresh per-machine cache, background compiles on, no earlier failure remembered."""
-    monkeypatch.setenv("OCP_ELASTICA_CACHE", str(tmp_path))
-    monkeypatch.setenv("OCP_ELASTICA_COMPILE", "background")
-    monkeypatch.setattr(ccode, "_BROKEN", [])
-    return tmp_path
-
-
 def _inputs(sol, values: dict, key: str, count: int, seed: int):
     """(x0, λ0, p) triples around sol: the start moved by up to ~1e-3 relative, the parameter `key` by ~1e-2
     (what a warm re-solve's fused call sees)."""

@@ -27,15 +27,6 @@ PEEL = {"f1": -3.0, "f2": -1.0, "w": 6.0, "m0": -3.0}
 ROOT = Path(__file__).resolve().parents[2]
 
 
-@pytest.fixture
-def cache(monkeypatch, tmp_path):
-    """A fresh per-machine cache, background compiles on, no earlier failure remembered."""
-    monkeypatch.setenv("OCP_ELASTICA_CACHE", str(tmp_path))
-    monkeypatch.setenv("OCP_ELASTICA_COMPILE", "background")
-    monkeypatch.setattr(ccode, "_BROKEN", [])
-    return tmp_path
-
-
 def _same(a, b) -> bool:
     return np.array_equal(a.x, b.x) and np.array_equal(a.lam, b.lam) and a.error_estimate == b.error_estimate
 

@@ -91,6 +91,19 @@ def _untimed(fn, acc: list):
     return wrapper
 
 
+def ab_rounds(calls: dict, warm: int, count: int) -> dict[str, list]:
+    """`warm` untimed calls of each tree's caller in turn, then `count` rounds, each caller once per round in
+    turn: {tag: [the caller's result per round]}."""
+    for _ in range(warm):
+        for call in calls.values():
+            call()
+    rows: dict[str, list] = {tag: [] for tag in calls}
+    for _ in range(count):
+        for tag, call in calls.items():
+            rows[tag].append(call())
+    return rows
+
+
 def _quantile(xs: list[float], q: float) -> float:
     xs = sorted(xs)
     return xs[int(q * (len(xs) - 1))]
@@ -107,13 +120,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         sys.path.insert(0, tmp)
         calls = {tag: _caller(_package(tree, f"oe_{tag}", Path(tmp)), args.scene) for tag, tree in trees.items()}
-        for _ in range(300):  # warm: kernels built, evaluations expanded (warm.EXPAND_AFTER)
-            for call in calls.values():
-                call()
-        rows: dict[str, list[tuple[float, float]]] = {tag: [] for tag in calls}
-        for _ in range(args.calls):
-            for tag, call in calls.items():
-                rows[tag].append(call())
+        rows = ab_rounds(calls, 300, args.calls)  # (warm: kernels built, evaluations expanded, warm.EXPAND_AFTER)
     out = {}
     for tag, got in rows.items():
         total = [t * 1e6 for t, _ in got]

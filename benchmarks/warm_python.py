@@ -22,7 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from warm_overhead import _quantile
+from warm_overhead import _quantile, ab_rounds
 
 CASES = {"peel": ({"f1": -3.0, "f2": -1.0, "w": 6.0, "m0": -3.0}, "f1", 1),
          "armscale": ({"p1": 20.0, "p2": 40.0, "alpha_deg": 60.0, "sleeve": 0.3644}, "p2", 2)}
@@ -89,13 +89,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         sys.path.insert(0, tmp)
         calls = {tag: _caller(tree, f"oe_py_{tag}", Path(tmp), args.scene, args.repeat) for tag, tree in trees.items()}
-        for _ in range(WARM):
-            for call in calls.values():
-                call()
-        rows: dict[str, list[tuple[float, float]]] = {tag: [] for tag in calls}
-        for _ in range(args.calls):
-            for tag, call in calls.items():
-                rows[tag].append(call())
+        rows = ab_rounds(calls, WARM, args.calls)
     med = {}
     for tag, got in rows.items():
         total, kern, py = ([1e6 * v for v in col] for col in ([t for t, _ in got], [k for _, k in got],

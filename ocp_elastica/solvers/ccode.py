@@ -33,7 +33,6 @@ import threading
 import time
 from collections import deque
 from pathlib import Path
-from typing import Any
 
 from ..nlp import SYMBOLIC
 
@@ -319,9 +318,3 @@ if hasattr(os, "register_at_fork"):
     # the compile thread (or any other) generates code under it would leave the child a lock nobody releases.
     os.register_at_fork(before=SYMBOLIC.acquire, after_in_parent=SYMBOLIC.release,
                         after_in_child=SYMBOLIC.release)
-
-
-def adopt(buffered: Any, job: Job | None) -> None:
-    """Have `buffered` (an nlp.Buffered) switch to the job's external once it is ready (nlp.Buffered.adopt)."""
-    if job is not None:
-        buffered.adopt(job)

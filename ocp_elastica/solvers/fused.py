@@ -303,7 +303,7 @@ def function(k, estimate: bool) -> Buffered:
                 fn = table[key] = build(k, *key)
     if not fn.asked and k.solves >= COMPILE_AFTER:
         fn.asked = True
-        ccode.adopt(fn, ccode.background(fn.fn))
+        fn.adopt(ccode.background(fn.fn))  # (None where background compiles are off: no job)
     return fn
 
 
